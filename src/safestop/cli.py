@@ -1,0 +1,112 @@
+"""The ``safestop`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from safestop.config import ConfigError, config_to_yaml, default_config, load_config
+
+
+def _writable_dir(path: str) -> Path:
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".safestop-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise SystemExit(f"safestop: output folder {p} is not writable: {exc.strerror}") from None
+    return p
+
+
+def _load(args) -> object:
+    return load_config(args.config) if getattr(args, "config", None) else default_config()
+
+
+def cmd_config(args) -> int:
+    text = config_to_yaml(default_config())
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_run(args) -> int:
+    from safestop.factory import (
+        make_constraints,
+        make_generator,
+        make_human,
+        make_options,
+        make_robot,
+        make_solver_from,
+        make_supervisor_settings,
+    )
+    from safestop.plots import plot_run
+    from safestop.simulation.io import write_run
+    from safestop.simulation.run import simulate
+    from safestop.stops.planners import approach_name
+
+    cfg = _load(args)
+    try:
+        approach = approach_name(args.approach)
+    except ValueError as exc:
+        raise SystemExit(f"safestop run: --approach: {exc}") from None
+    if args.seed < 0:
+        raise SystemExit(f"safestop run: --seed must be >= 0, got {args.seed}")
+    out = _writable_dir(args.out)
+    robot = make_robot(cfg)
+    sample = make_generator(cfg, robot).sample(args.seed)
+    options = make_options(cfg)
+    if args.ideal_tracking:
+        options.ideal_tracking = True
+    res = simulate(robot, sample.path, make_constraints(cfg, robot, args.constraints), approach,
+                   make_solver_from(cfg, args.solver), human=make_human(cfg),
+                   settings=make_supervisor_settings(cfg), options=options)
+    res.summary.update(seed=args.seed, rejected_trajectories=sample.rejected)
+    paths = write_run(res, out)
+    fig = plot_run(res.series, res.summary, out / "fig2.png", sample.path.waypoint_gammas())
+    s = res.summary
+    print(f"approach {s['approach']} ({s['constraints']} limits, solver {s['solver']}), seed {args.seed}")
+    print(f"  T-TIME {s['t_time']:.3f} s, R-STOPS {s['r_stops']}, RMS t_s {s['rms_t_s'] * 1e3:.1f} ms, "
+          + ", ".join(f"RMS r_SZ,{i} {s[f'rms_r_sz_{i}']:.3f} m" for i in range(1, 5)))
+    print(f"  min clearance while moving {s['min_clearance_moving']:.3f} m, contacts {s['contacts_moving']}, "
+          f"worst verified torque ratio {s['worst_torque_ratio']:.3f}, saturated cycles {s['saturated_cycles']}")
+    print(f"  wall {s['wall_seconds']:.2f} s; wrote {paths['series']}, {paths['summary']}, {fig}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="safestop", description=__doc__ or "safestop")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("config", help="print the default configuration as YAML")
+    c.add_argument("-o", "--output", help="write to this file instead of standard output")
+    c.set_defaults(func=cmd_config)
+
+    r = sub.add_parser("run", help="one closed-loop simulation, with its Fig. 2")
+    r.add_argument("--approach", default="path_consistent", help="path_consistent (1) or quintic (2)")
+    r.add_argument("--constraints", default="paper", choices=["paper", "franka"])
+    r.add_argument("--solver", default=None, choices=["exact", "sqp10"])
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--config", help="YAML configuration (see 'safestop config')")
+    r.add_argument("--ideal-tracking", action="store_true", help="skip the plant: follow the reference")
+    r.add_argument("--out", default="results/run")
+    r.set_defaults(func=cmd_run)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"safestop: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""Dynamics along a fixed path, computed once per path (the TOPP-RA decomposition).
+
+Along q(gamma), with q' = dq/dgamma and q'' = d2q/dgamma2, the joint motion under any timing
+law is qd = q' gamma_dot and qdd = q' gamma_ddot + q'' gamma_dot^2. Eq. (7) becomes
+
+    tau(gamma, gamma_dot, gamma_ddot) = a(gamma) gamma_ddot + b(gamma) gamma_dot^2 + c(gamma)
+                                        + F_v q'(gamma) gamma_dot
+                                        + f_c sign(q'(gamma) gamma_dot)
+
+with a = M(q) q', b = M(q) q'' + C(q, q') q' and c = g(q), because C(q, qd) qd is quadratic
+in qd. None of a, b, c depends on the timing law, so they are tabulated once on a fine uniform
+grid of gamma and interpolated linearly by the stop-time solvers.
+
+The same holds for the speed of the SSL end caps: d p / dt = (d p / d gamma) gamma_dot, so the
+distance of eq. (3) covered by SSL k between gamma_1 and gamma_2 is the integral of
+w_k(gamma) = max(|d a_e / d gamma|, |d b_e / d gamma|) in gamma, tabulated as a cumulative
+integral W_k. S_r and S_s of approach (1) are then differences of W_k (O(1) per cycle).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from safestop.paths.quintic_path import QuinticPath
+from safestop.robot.kinematics import end_cap_velocities, frame_points_and_velocities, ssl_segments
+from safestop.robot.model import RobotModel
+
+
+class PathDynamics:
+    """Tables of a(gamma), b(gamma), c(gamma), q', q'' and the cap-speed integral W(gamma).
+
+    Parameters
+    ----------
+    robot
+        Robot model.
+    path
+        The geometric path.
+    nodes_per_segment
+        Grid resolution: intervals per path segment (default 2000: d gamma = 1e-4 on a
+        five-segment path, 1 ms of nominal motion at t_n = 10 s).
+    """
+
+    def __init__(self, robot: RobotModel, path: QuinticPath, nodes_per_segment: int = 2000) -> None:
+        if nodes_per_segment < 4:
+            raise ValueError(f"nodes_per_segment must be >= 4, got {nodes_per_segment}")
+        self.robot = robot
+        self.path = path
+        n_int = path.n_segments * int(nodes_per_segment)
+        self.h = 1.0 / n_int
+        self.gamma = np.linspace(0.0, 1.0, n_int + 1)
+        self.q = path.q(self.gamma)
+        self.dq = path.dq(self.gamma)
+        self.ddq = path.ddq(self.gamma)
+        model = robot.pin_model
+        data = robot.create_data()
+        n = self.gamma.size
+        self.a = np.empty((n, robot.nq))
+        self.b = np.empty_like(self.a)
+        self.c = np.empty_like(self.a)
+        cap = np.empty((n, robot.n_ssl))
+        zero = np.zeros(robot.nq)
+        radii = robot.ssl_radii
+        for k in range(n):
+            q, dq, ddq = self.q[k], self.dq[k], self.ddq[k]
+            self.c[k] = pin.computeGeneralizedGravity(model, data, q)
+            # b = rnea(q, q', q'') - g; a = rnea(q, 0, q') - g = M q'.
+            self.b[k] = pin.rnea(model, data, q, dq, ddq) - self.c[k]
+            self.a[k] = pin.rnea(model, data, q, zero, dq) - self.c[k]
+            pos, vel = frame_points_and_velocities(robot, data, q, dq)
+            a_pt, b_pt = ssl_segments(robot, pos)
+            va, vb = ssl_segments(robot, vel)
+            vae, vbe = end_cap_velocities(a_pt, b_pt, va, vb, radii)
+            cap[k] = np.maximum(np.linalg.norm(vae, axis=-1), np.linalg.norm(vbe, axis=-1))
+        self.cap_speed = cap
+        # Cumulative trapezoid of w_k(gamma): W_k(gamma_i).
+        self.W = np.concatenate(
+            [np.zeros((1, robot.n_ssl)), np.cumsum(0.5 * (cap[1:] + cap[:-1]) * self.h, axis=0)]
+        )
+        fr = robot.friction
+        if fr.kind == "sigmoid":
+            raise NotImplementedError("PathDynamics supports the linear friction model of eq. (7)")
+        self.fv = fr.viscous.copy() if fr.kind == "linear" else np.zeros(robot.nq)
+        self.fc = fr.coulomb.copy() if fr.kind == "linear" else np.zeros(robot.nq)
+
+    # --- interpolation ---------------------------------------------------------------
+    def _locate(self, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.clip(np.asarray(gamma, dtype=float), 0.0, 1.0) / self.h
+        i = np.minimum(x.astype(int), self.gamma.size - 2)
+        return i, x - i
+
+    def interpolate(self, table: np.ndarray, gamma: float | np.ndarray) -> np.ndarray:
+        """Linear interpolation of a tabulated quantity at ``gamma`` (clamped to [0, 1])."""
+        i, f = self._locate(gamma)
+        f = f[..., None] if table.ndim == 2 else f
+        return table[i] + f * (table[i + 1] - table[i])
+
+    def torque(self, gamma: np.ndarray, gamma_dot: np.ndarray, gamma_ddot: np.ndarray,
+               motion_sign: np.ndarray | None = None) -> np.ndarray:
+        """Joint torques of eq. (7) along the path from the tables, shape (T, nq).
+
+        ``motion_sign`` overrides sign(gamma_dot) in the Coulomb term (see
+        :meth:`CubicStopLaw.final_motion_sign`).
+        """
+        gamma = np.atleast_1d(gamma)
+        gd = np.atleast_1d(gamma_dot)[:, None]
+        gdd = np.atleast_1d(gamma_ddot)[:, None]
+        a, b, c, dq = (self.interpolate(t, gamma) for t in (self.a, self.b, self.c, self.dq))
+        s = np.sign(gd) if motion_sign is None else np.atleast_1d(motion_sign)[:, None]
+        return a * gdd + b * gd * gd + c + self.fv * dq * gd + self.fc * np.sign(dq) * s
+
+    def joint_acceleration(self, gamma: np.ndarray, gamma_dot: np.ndarray,
+                           gamma_ddot: np.ndarray) -> np.ndarray:
+        """qdd = q' gamma_ddot + q'' gamma_dot^2 from the tables, shape (T, nq)."""
+        gamma = np.atleast_1d(gamma)
+        dq, ddq = self.interpolate(self.dq, gamma), self.interpolate(self.ddq, gamma)
+        return dq * np.atleast_1d(gamma_ddot)[:, None] + ddq * np.atleast_1d(gamma_dot)[:, None] ** 2
+
+    def swept_distance(self, gamma_from: float, gamma_to: float) -> np.ndarray:
+        """Distance covered by each SSL's fastest end cap between two path points, (n_ssl,)."""
+        return np.abs(self.interpolate(self.W, gamma_to) - self.interpolate(self.W, gamma_from))

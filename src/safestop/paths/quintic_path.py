@@ -1,0 +1,88 @@
+"""The nominal geometric path q(gamma): rest-to-rest quintic segments through waypoints.
+
+Waypoints q_0 ... q_K are joined by K segments of equal length in gamma. On segment j,
+with u = K gamma - j in [0, 1] and s(u) = 10 u^3 - 15 u^4 + 6 u^5 (zero speed and
+acceleration at both ends),
+
+    q(gamma)   = q_j + (q_{j+1} - q_j) s(u)
+    q'(gamma)  = (q_{j+1} - q_j) s'(u) K
+    q''(gamma) = (q_{j+1} - q_j) s''(u) K^2
+
+With the nominal timing law gamma(t) = t / t_n this is exactly the paper's trajectory of
+rest-to-rest quintics of t_n / K seconds each. Outside [0, 1] the path is held at its end
+points (q' = q'' = 0 there, so the extension is C2): a stop planned near the end may run
+past gamma = 1 without leaving the path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safestop.validation import as_finite_array
+
+
+def smoothstep5(u: np.ndarray, order: int = 0) -> np.ndarray:
+    """s(u) = 10u^3 - 15u^4 + 6u^5 and its derivatives in u (order 0..3), for u in [0, 1]."""
+    if order == 0:
+        return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+    if order == 1:
+        return 30.0 * u * u * (1.0 - u) ** 2
+    if order == 2:
+        return 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
+    if order == 3:
+        return 60.0 * (1.0 - 6.0 * u + 6.0 * u * u)
+    raise ValueError(f"smoothstep5: order must be 0..3, got {order}")
+
+
+class QuinticPath:
+    """Joint-space path through waypoints, parametrised by gamma in [0, 1].
+
+    Parameters
+    ----------
+    waypoints
+        Array (K + 1, n): the start and the K points to visit, in order.
+    """
+
+    def __init__(self, waypoints: np.ndarray) -> None:
+        wp = as_finite_array("QuinticPath.waypoints", waypoints, shape=(None, None))
+        if wp.shape[0] < 2:
+            raise ValueError(f"QuinticPath.waypoints needs at least 2 points, got {wp.shape[0]}")
+        self.waypoints = wp
+        self.n_segments = wp.shape[0] - 1
+        self.delta = np.diff(wp, axis=0)
+
+    @property
+    def nq(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    def _locate(self, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        g = np.clip(np.asarray(gamma, dtype=float), 0.0, 1.0)
+        x = g * self.n_segments
+        j = np.minimum(x.astype(int), self.n_segments - 1)
+        return g, j, x - j
+
+    def evaluate(self, gamma: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """d^order q / d gamma^order at ``gamma`` (scalar or array (T,)); shape (nq,) or (T, nq)."""
+        g, j, u = self._locate(gamma)
+        if order == 0:
+            return self.waypoints[j] + self.delta[j] * smoothstep5(u)[..., None]
+        raw = np.asarray(gamma, dtype=float)
+        inside = ((raw >= 0.0) & (raw <= 1.0))[..., None]
+        value = self.delta[j] * (smoothstep5(u, order) * self.n_segments**order)[..., None]
+        return np.where(inside, value, 0.0)
+
+    def q(self, gamma: float | np.ndarray) -> np.ndarray:
+        return self.evaluate(gamma, 0)
+
+    def dq(self, gamma: float | np.ndarray) -> np.ndarray:
+        return self.evaluate(gamma, 1)
+
+    def ddq(self, gamma: float | np.ndarray) -> np.ndarray:
+        return self.evaluate(gamma, 2)
+
+    def dddq(self, gamma: float | np.ndarray) -> np.ndarray:
+        return self.evaluate(gamma, 3)
+
+    def waypoint_gammas(self) -> np.ndarray:
+        """gamma of every waypoint (the instants of 'target achieved')."""
+        return np.linspace(0.0, 1.0, self.n_segments + 1)

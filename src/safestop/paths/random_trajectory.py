@@ -1,0 +1,131 @@
+"""Random nominal trajectories of the study (DEFAULTS.md, "Nominal robot trajectories").
+
+Start at the ready pose and visit K random joint-space points drawn uniformly inside the
+joint limits, joined by rest-to-rest quintics of t_n / K seconds (gamma(t) = t / t_n). A set
+of points is redrawn while its nominal trajectory breaks a joint position, velocity or
+torque limit, or brings any robot SSL end point below the bench plane. Seeded: the same
+seed always gives the same trajectory and the same count of rejected sets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safestop.paths.quintic_path import QuinticPath
+from safestop.robot.dynamics import rnea_many
+from safestop.robot.kinematics import frame_points
+from safestop.robot.model import RobotModel
+from safestop.validation import check_finite_scalar
+
+#: max |s'(u)| of the quintic smoothstep, at u = 1/2.
+_PEAK_SPEED = 1.875
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """A drawn nominal trajectory and what it took to find it."""
+
+    path: QuinticPath
+    duration: float
+    seed: int
+    rejected: int
+    rejected_by: dict[str, int]
+
+
+class RandomTrajectoryGenerator:
+    """Draws seeded random nominal trajectories that respect the robot's limits.
+
+    Parameters
+    ----------
+    robot
+        The robot model (limits, dynamics, SSL end points).
+    start
+        Start configuration (the ready pose).
+    n_points
+        Number of random points to visit (K).
+    duration
+        t_n, the nominal duration of the whole trajectory [s].
+    bench_clearance
+        SSL end points must stay at least this high above the robot base plane [m].
+    check_samples_per_segment
+        Samples per segment at which torques and heights are checked.
+    max_draws
+        Give up after this many rejected sets (raises ``RuntimeError``).
+    """
+
+    def __init__(self, robot: RobotModel, start: np.ndarray, *, n_points: int = 5,
+                 duration: float = 10.0, bench_clearance: float = 0.05,
+                 check_samples_per_segment: int = 101, max_draws: int = 2_000_000) -> None:
+        self.robot = robot
+        self.start = robot.check_configuration("start", start, within_limits=True)
+        if int(n_points) != n_points or n_points < 1:
+            raise ValueError(f"n_points must be a positive integer, got {n_points!r}")
+        self.n_points = int(n_points)
+        self.duration = check_finite_scalar("duration", duration, lo=0.0, lo_open=True)
+        self.bench_clearance = check_finite_scalar("bench_clearance", bench_clearance)
+        self.samples = int(check_samples_per_segment)
+        self.max_draws = int(max_draws)
+        self._data = robot.create_data()
+        model = robot.pin_model
+        # Points fixed to the base (parent joint 0) cannot move below the bench; the base
+        # origin itself lies on the bench plane.
+        self._moving = np.array([model.frames[int(f)].parentJoint != 0 for f in robot.point_frame_ids])
+        self._base_z = float(
+            min(model.frames[int(f)].placement.translation[2]
+                for f, mv in zip(robot.point_frame_ids, self._moving) if not mv)
+        ) if not np.all(self._moving) else 0.0
+        self.batch = 4096
+
+    def _velocity_ok(self, pts: np.ndarray) -> np.ndarray:
+        """Which of a batch of point sets (B, K, n) keep every peak joint speed in its limit."""
+        seg_time = self.duration / self.n_points
+        wp = np.concatenate([np.broadcast_to(self.start, (pts.shape[0], 1, pts.shape[2])), pts], axis=1)
+        peak = np.abs(np.diff(wp, axis=1)) * _PEAK_SPEED / seg_time
+        return np.all(peak <= self.robot.limits.qd_max, axis=(1, 2))
+
+    def _dynamics_ok(self, path: QuinticPath) -> tuple[bool, str]:
+        m = path.n_segments * (self.samples - 1) + 1
+        gamma = np.linspace(0.0, 1.0, m)
+        rate = 1.0 / self.duration
+        q = path.q(gamma)
+        z_min = self._base_z + self.bench_clearance
+        for k in range(m):
+            pts = frame_points(self.robot, self._data, q[k])
+            if np.min(pts[self._moving, 2]) < z_min:
+                return False, "bench"
+        qd = path.dq(gamma) * rate
+        qdd = path.ddq(gamma) * rate**2
+        tau = rnea_many(self.robot, self._data, q, qd, qdd)
+        if np.any(np.abs(tau) > self.robot.limits.tau_max):
+            return False, "torque"
+        return True, ""
+
+    def sample(self, seed: int) -> TrajectorySample:
+        """The trajectory of simulation ``seed``."""
+        if int(seed) != seed or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        rng = np.random.default_rng(int(seed))
+        lim = self.robot.limits
+        counts = {"velocity": 0, "bench": 0, "torque": 0}
+        drawn = 0
+        while drawn < self.max_draws:
+            # Draw in batches (the velocity test is vectorised); the sets are examined in
+            # the order drawn, so the result depends on the seed only.
+            batch = rng.uniform(lim.q_min, lim.q_max, size=(self.batch, self.n_points, self.robot.nq))
+            ok_v = self._velocity_ok(batch)
+            for b in range(self.batch):
+                drawn += 1
+                if not ok_v[b]:
+                    counts["velocity"] += 1
+                    continue
+                path = QuinticPath(np.vstack([self.start, batch[b]]))
+                ok, why = self._dynamics_ok(path)
+                if not ok:
+                    counts[why] += 1
+                    continue
+                return TrajectorySample(path, self.duration, int(seed), sum(counts.values()), counts)
+        raise RuntimeError(
+            f"no admissible trajectory for seed {seed} after {self.max_draws} draws ({counts})"
+        )

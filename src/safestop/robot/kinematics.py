@@ -1,0 +1,72 @@
+"""Forward kinematics of the SSL end points and their velocities.
+
+The end points a_k, b_k of robot SSL k are frame origins. Eq. (8) of the paper uses the
+end caps a_e = a - r_v u and b_e = b + r_v u, u = (b - a)/|b - a|: the two extreme points of
+the capsule along its axis. Their velocities follow from v_a, v_b and
+du/dt = (I - u u^T)(v_b - v_a)/|b - a|.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from safestop.robot.model import RobotModel
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def frame_points(robot: RobotModel, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """World positions of :attr:`RobotModel.point_frames` origins, shape (n_points, 3)."""
+    model = robot.pin_model
+    pin.forwardKinematics(model, data, q)
+    out = np.empty((len(robot.point_frame_ids), 3))
+    for k, fid in enumerate(robot.point_frame_ids):
+        out[k] = pin.updateFramePlacement(model, data, int(fid)).translation
+    return out
+
+
+def frame_points_and_velocities(robot: RobotModel, data: pin.Data, q: np.ndarray,
+                                qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and linear velocities of the point-frame origins, each (n_points, 3)."""
+    model = robot.pin_model
+    pin.forwardKinematics(model, data, q, qd)
+    pos = np.empty((len(robot.point_frame_ids), 3))
+    vel = np.empty_like(pos)
+    for k, fid in enumerate(robot.point_frame_ids):
+        fid = int(fid)
+        pos[k] = pin.updateFramePlacement(model, data, fid).translation
+        vel[k] = pin.getFrameVelocity(model, data, fid, _LWA).linear
+    return pos, vel
+
+
+def ssl_segments(robot: RobotModel, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SSL axis end points (a, b), each (n_ssl, 3), from point-frame positions."""
+    idx = robot.ssl_point_index
+    return points[..., idx[:, 0], :], points[..., idx[:, 1], :]
+
+
+def end_cap_velocities(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndarray,
+                       radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities of the end caps a_e = a - r u and b_e = b + r u of eq. (8).
+
+    All arrays have shape (..., n_ssl, 3) except ``radius`` (n_ssl,). A zero-length SSL has
+    no axis direction; its caps move with the point.
+    """
+    d = b - a
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    safe = np.where(length > 1e-12, length, 1.0)
+    u = d / safe
+    dv = vb - va
+    du = (dv - u * np.sum(u * dv, axis=-1, keepdims=True)) / safe
+    du = np.where(length > 1e-12, du, 0.0)
+    r = radius[:, None]
+    return va - r * du, vb + r * du
+
+
+def end_cap_speed(robot: RobotModel, points: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    """v_s,k of eq. (8): max(|a_e_dot|, |b_e_dot|) for every SSL, shape (..., n_ssl)."""
+    a, b = ssl_segments(robot, points)
+    va, vb = ssl_segments(robot, velocities)
+    vae, vbe = end_cap_velocities(a, b, va, vb, robot.ssl_radii)
+    return np.maximum(np.linalg.norm(vae, axis=-1), np.linalg.norm(vbe, axis=-1))

@@ -1,0 +1,85 @@
+"""The protective separation distance of ISO/TS 15066, eqs. (1)-(3) and (8) of the paper.
+
+For robot SSL k:  r_SZ,k = r_v,k + S_r,k + S_s,k + xi
+                  S_r,k = integral over [t0, t*] of v_r,k dt       (eq. 2)
+                  S_s,k = integral over [t*, t* + t_s] of v_s,k dt  (eq. 3)
+                  v_s,k = max(|a_e_dot|, |b_e_dot|)                 (eq. 8)
+and for the person:  S_h = v_h (t_r + t_s).
+
+Danger, as DEFAULTS.md defines it, is the existence of a pair (k, j) of robot SSL k and
+human SSL j whose axes come closer than r_SZ,k + r_h,j + S_h. The paper's eq. (1) puts S_h
+inside r_SZ; the test is the same, and r_SZ is reported without it (see docs/method.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safestop.validation import check_finite_scalar
+
+
+@dataclass(frozen=True)
+class SeparationParameters:
+    """t_r [s], v_h [m/s] and xi [m] of eq. (1)."""
+
+    reaction_time: float = 0.005
+    human_speed: float = 1.6
+    xi: float = 0.02
+
+    def __post_init__(self) -> None:
+        check_finite_scalar("reaction_time", self.reaction_time, lo=0.0)
+        check_finite_scalar("human_speed", self.human_speed, lo=0.0)
+        check_finite_scalar("xi", self.xi, lo=0.0)
+
+    def human_distance(self, t_s: float) -> float:
+        """S_h = v_h (t_r + t_s)."""
+        return self.human_speed * (self.reaction_time + t_s)
+
+    def safety_zone_radii(self, r_v: np.ndarray, s_r: np.ndarray, s_s: np.ndarray) -> np.ndarray:
+        """r_SZ,k = r_v,k + S_r,k + S_s,k + xi."""
+        return r_v + s_r + s_s + self.xi
+
+
+@dataclass(frozen=True)
+class DangerTest:
+    """Outcome of the intersection test of one safety check.
+
+    Attributes
+    ----------
+    danger
+        Some pair is closer than its protective distance.
+    margin
+        Smallest d_hr - (r_SZ,k + r_h,j + S_h) over all pairs [m] (negative: danger).
+    pair
+        (k, j) of the pair with the smallest margin.
+    distance
+        Axis-to-axis distance d_hr of that pair [m].
+    """
+
+    danger: bool
+    margin: float
+    pair: tuple[int, int]
+    distance: float
+
+
+def danger_test(d_hr: np.ndarray, r_sz: np.ndarray, r_h: np.ndarray, s_h: float) -> DangerTest:
+    """The SSM test: danger if d_hr,kj < r_SZ,k + r_h,j + S_h for some pair (k, j).
+
+    Parameters
+    ----------
+    d_hr
+        Axis-to-axis distances, (n_robot, n_human).
+    r_sz
+        Safety-zone radii of the robot SSLs, (n_robot,).
+    r_h
+        Human SSL radii, (n_human,).
+    s_h
+        S_h [m].
+    """
+    margin = d_hr - (r_sz[:, None] + r_h[None, :] + s_h)
+    flat = int(np.argmin(margin))
+    k, j = divmod(flat, margin.shape[1])
+    m = float(margin[k, j])
+    return DangerTest(m < 0.0, m, (k, j), float(d_hr[k, j]))

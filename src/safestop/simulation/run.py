@@ -1,0 +1,238 @@
+"""One closed-loop simulation: robot, person, supervisor, controller, at 1 kHz.
+
+Runs until the robot reaches gamma = 1 or a time cap. Records the time series (q, qd,
+references, torques, t_s, r_SZ, S_h, human pose, supervisor state) and the metrics of
+DEFAULTS.md, verifying every executed stop at 0.1 ms.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from safestop.geometry.segment_distance import pairwise_segment_distance
+from safestop.human import HumanMotion, WalkingMotion
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.paths.quintic_path import QuinticPath
+from safestop.robot.dynamics import rnea
+from safestop.robot.kinematics import frame_points, ssl_segments
+from safestop.robot.model import RobotModel
+from safestop.simulation.plant import ComputedTorqueController, ControllerGains, Plant
+from safestop.stops.constraints import ConstraintSet
+from safestop.stops.planners import make_planner
+from safestop.stops.solvers import ExactSolver, SQPSolver
+from safestop.stops.verify import verify_stop
+from safestop.supervisor.supervisor import (
+    STATE_CODES,
+    HumanObservation,
+    State,
+    Supervisor,
+    SupervisorSettings,
+)
+
+MOVING_STATES = (State.MOVING, State.REACTING, State.STOPPING, State.RESUMING)
+
+
+@dataclass
+class SimulationOptions:
+    """How to run one simulation.
+
+    Parameters
+    ----------
+    time_cap
+        Give up after this much simulated time [s] (reported as not completed).
+    ideal_tracking
+        The robot follows the reference exactly (no controller or plant): faster.
+    plant_robot
+        A different model for the plant (mismatch); the planning model by default.
+    gains
+        Controller gains.
+    verify_stops
+        Verify every executed stop at 0.1 ms.
+    record
+        Keep the per-cycle time series.
+    """
+
+    time_cap: float = 120.0
+    ideal_tracking: bool = False
+    plant_robot: RobotModel | None = None
+    gains: ControllerGains = field(default_factory=ControllerGains)
+    verify_stops: bool = True
+    record: bool = True
+
+
+@dataclass
+class RunResult:
+    """Time series (columns of equal length) and the summary metrics."""
+
+    series: dict[str, np.ndarray]
+    summary: dict
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, approach: str,
+             solver: ExactSolver | SQPSolver, *, human: HumanMotion | None = None,
+             settings: SupervisorSettings | None = None, options: SimulationOptions | None = None,
+             pd: PathDynamics | None = None, chain=None, human_filter=None) -> RunResult:
+    """Simulate one task execution.
+
+    Parameters
+    ----------
+    robot, path, constraints, approach, solver
+        What to simulate and how the supervisor plans.
+    human
+        The person (default: the walking motion of DEFAULTS.md); ``None`` entries from
+        ``human_filter`` model lost data.
+    settings, options
+        Supervisor and simulation settings.
+    pd
+        Precomputed path dynamics (computed here if not given).
+    chain
+        Optional compiled kinematic chain for approach (2).
+    human_filter
+        Optional callable (t, HumanObservation) -> HumanObservation | None that corrupts
+        what the supervisor sees (fault injection); the true person is used for contacts.
+    """
+    settings = settings or SupervisorSettings()
+    options = options or SimulationOptions()
+    human = human if human is not None else WalkingMotion()
+    wall0 = time.perf_counter()
+    pd = pd if pd is not None else PathDynamics(robot, path)
+    planner = make_planner(approach, pd, constraints, chain=chain)
+    sup = Supervisor(pd, planner, solver, settings)
+    dt = settings.period
+    n_max = int(round(options.time_cap / dt)) + 1
+    q0 = path.q(0.0)
+    plant_robot = options.plant_robot or robot
+    plant = Plant(plant_robot, q0)
+    ctrl = ComputedTorqueController(robot, options.gains)
+    data = robot.create_data()
+    r_v = robot.ssl_radii
+    nq, ns = robot.nq, robot.n_ssl
+
+    rec = options.record
+    cols: dict[str, list] = {k: [] for k in (
+        "t", "state", "gamma", "t_s", "s_h", "margin", "distance", "clearance", "flagged", "solve_us")}
+    arr: dict[str, list] = {k: [] for k in ("q", "qd", "q_ref", "qd_ref", "tau", "r_sz", "human_pose")}
+    sat_count = 0
+    sat_cycles = 0
+    max_track = 0.0
+    min_clear_moving = math.inf
+    contacts = 0
+    ts_moving: list[float] = []
+    rsz_moving: list[np.ndarray] = []
+    solve_times: list[float] = []
+    done_t = math.nan
+    has_pose = hasattr(human, "pose")
+    for k in range(n_max):
+        t = k * dt
+        h = human.ssls(t)
+        obs = HumanObservation(h.a, h.b, h.radius, t)
+        seen = human_filter(t, obs) if human_filter is not None else obs
+        q_meas = plant.q
+        out = sup.update(t, seen, q_meas)
+        cmd, dg = out.command, out.diagnostics
+        if options.ideal_tracking:
+            plant.q, plant.qd = cmd.q.copy(), cmd.qd.copy()
+            tau = rnea(robot, data, cmd.q, cmd.qd, cmd.qdd)
+            sat = np.abs(tau) > robot.limits.tau_max
+        else:
+            tau, sat = ctrl.torque(plant.q, plant.qd, cmd.q, cmd.qd, cmd.qdd)
+        if sat.any():
+            sat_count += int(sat.sum())
+            sat_cycles += 1
+        track = float(np.max(np.abs(cmd.q - plant.q)))
+        max_track = max(max_track, track)
+        # True clearance between the robot's and the person's SSL surfaces.
+        a_r, b_r = ssl_segments(robot, frame_points(robot, data, plant.q))
+        d, _, _ = pairwise_segment_distance(a_r, b_r, h.a, h.b, check=False)
+        clear = float(np.min(d - r_v[:, None] - h.radius[None, :]))
+        moving = dg.state in MOVING_STATES and float(np.max(np.abs(plant.qd))) > 1e-6
+        if moving:
+            min_clear_moving = min(min_clear_moving, clear)
+            if clear < 0:
+                contacts += 1
+        if dg.checked and dg.state in (State.MOVING, State.RESUMING):
+            ts_moving.append(dg.t_s)
+            rsz_moving.append(dg.r_sz)
+        if dg.checked:
+            solve_times.append(dg.solve_seconds)
+        if rec:
+            cols["t"].append(t)
+            cols["state"].append(STATE_CODES[dg.state])
+            cols["gamma"].append(cmd.gamma)
+            cols["t_s"].append(dg.t_s)
+            cols["s_h"].append(dg.s_h)
+            cols["margin"].append(dg.margin)
+            cols["distance"].append(dg.distance)
+            cols["clearance"].append(clear)
+            cols["flagged"].append(dg.solver_flagged)
+            cols["solve_us"].append(dg.solve_seconds * 1e6)
+            arr["q"].append(plant.q.copy())
+            arr["qd"].append(plant.qd.copy())
+            arr["q_ref"].append(cmd.q)
+            arr["qd_ref"].append(cmd.qd)
+            arr["tau"].append(tau)
+            arr["r_sz"].append(dg.r_sz)
+            arr["human_pose"].append(human.pose(t) if has_pose else (math.nan,) * 3)
+        if dg.state is State.DONE:
+            done_t = t
+            break
+        if not options.ideal_tracking:
+            plant.step(tau, dt)
+    wall = time.perf_counter() - wall0
+
+    # Verify every executed stop against the planning model at 0.1 ms.
+    worst_ratio = 0.0
+    worst_dev_j = 0.0
+    worst_dev_c = 0.0
+    worst_jump = 0.0
+    verified = 0
+    if options.verify_stops:
+        for stop in sup.stops:
+            if stop.t_start > (done_t if math.isfinite(done_t) else n_max * dt):
+                continue
+            v = verify_stop(robot, stop, constraints, path)
+            verified += 1
+            worst_ratio = max(worst_ratio, v.worst_torque_ratio)
+            worst_dev_j = max(worst_dev_j, v.path_deviation_joint)
+            worst_dev_c = max(worst_dev_c, v.path_deviation_tcp)
+            worst_jump = max(worst_jump, v.start_jump)
+    rsz = np.array(rsz_moving) if rsz_moving else np.full((1, ns), np.nan)
+    summary = {
+        "approach": planner.name,
+        "constraints": constraints.name,
+        "solver": solver.name,
+        "completed": bool(math.isfinite(done_t)),
+        "t_time": float(done_t) if math.isfinite(done_t) else float("nan"),
+        "r_stops": int(sup.n_stops),
+        "rms_t_s": _rms(np.array(ts_moving)),
+        **{f"rms_r_sz_{i + 1}": _rms(rsz[:, i]) for i in range(ns)},
+        "min_clearance_moving": float(min_clear_moving),
+        "contacts_moving": int(contacts),
+        "saturated_cycles": int(sat_cycles),
+        "saturations": int(sat_count),
+        "max_tracking_error": float(max_track),
+        "infeasible_cycles": int(sup.n_flagged),
+        "verified_stops": int(verified),
+        "worst_torque_ratio": float(worst_ratio),
+        "worst_path_deviation_joint": float(worst_dev_j) if sup.n_stops else 0.0,
+        "worst_path_deviation_tcp": float(worst_dev_c) if sup.n_stops else 0.0,
+        "worst_start_jump": float(worst_jump),
+        "median_solve_us": float(np.median(solve_times) * 1e6) if solve_times else float("nan"),
+        "cycles": int(k + 1),
+        "wall_seconds": float(wall),
+    }
+    series: dict[str, np.ndarray] = {}
+    if rec:
+        series = {k2: np.asarray(v) for k2, v in cols.items()}
+        for k2, v in arr.items():
+            series[k2] = np.asarray(v)
+    return RunResult(series, summary)

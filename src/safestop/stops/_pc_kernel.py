@@ -1,0 +1,108 @@
+"""Compiled feasibility test and search for approach (1) (optional, needs Numba).
+
+The same arithmetic as :meth:`PathConsistentStopProblem.ratios` (which is the reference
+and the fallback), fused into one loop that stops at the first violated instant. The
+tests check that both agree to round-off. Set ``SAFESTOP_NO_NUMBA=1`` to disable.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+KERNEL = None
+
+try:  # pragma: no cover - exercised when numba is installed
+    if os.environ.get("SAFESTOP_NO_NUMBA"):
+        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
+    from numba import njit
+except ImportError:  # pragma: no cover
+    njit = None
+
+
+if njit is not None:
+
+    @njit(cache=True)
+    def _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, ts, early):
+        k = -(gd0 + gdd0 * ts) / (ts * ts)
+        gdd_end = gdd0 + 2.0 * k * ts
+        if gdd_end != 0.0:
+            final_sign = -1.0 if gdd_end > 0.0 else 1.0
+        else:
+            final_sign = 1.0 if k > 0.0 else (-1.0 if k < 0.0 else 0.0)
+        n_nodes = A.shape[0]
+        nq = A.shape[1]
+        worst = -1.0
+        for j in range(n_inst):
+            tau = ts * j / (n_inst - 1)
+            g = g0 + tau * (gd0 + tau * (gdd0 * 0.5 + tau * k / 3.0))
+            if j == n_inst - 1:
+                gd = 0.0
+                s = final_sign
+            else:
+                gd = gd0 + tau * (gdd0 + tau * k)
+                s = 1.0 if gd > 0.0 else (-1.0 if gd < 0.0 else 0.0)
+            gdd = gdd0 + 2.0 * k * tau
+            x = min(max(g, 0.0), 1.0) / h
+            i = min(int(x), n_nodes - 2)
+            f = x - i
+            gd2 = gd * gd
+            for m in range(nq):
+                a = A[i, m] + f * (A[i + 1, m] - A[i, m])
+                b = B[i, m] + f * (B[i + 1, m] - B[i, m])
+                c = C[i, m] + f * (C[i + 1, m] - C[i, m])
+                dq = DQ[i, m] + f * (DQ[i + 1, m] - DQ[i, m])
+                sdq = 1.0 if dq > 0.0 else (-1.0 if dq < 0.0 else 0.0)
+                torque = a * gdd + b * gd2 + c + FV[m] * dq * gd + FC[m] * sdq * s
+                r = abs(torque) / tau_max[m]
+                if r > worst:
+                    worst = r
+                if qdd_max[m] != math.inf:
+                    ddq = DDQ[i, m] + f * (DDQ[i + 1, m] - DDQ[i, m])
+                    r = abs(dq * gdd + ddq * gd2) / qdd_max[m]
+                    if r > worst:
+                        worst = r
+            if early and worst > 1.0:
+                return worst - 1.0
+        return worst - 1.0
+
+    @njit(cache=True)
+    def _first_feasible(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst,
+                        grid, tol):
+        evals = 0
+        for idx in range(grid.shape[0]):
+            t = grid[idx]
+            evals += 1
+            v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t, True)
+            if v <= 0.0:
+                if idx == 0:
+                    return t, True, evals
+                lo = grid[idx - 1]
+                hi = t
+                while hi - lo > tol:
+                    mid = 0.5 * (lo + hi)
+                    evals += 1
+                    v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
+                                   n_inst, mid, True)
+                    if v <= 0.0:
+                        hi = mid
+                    else:
+                        lo = mid
+                return hi, True, evals
+        return grid[grid.shape[0] - 1], False, evals
+
+    class _Kernel:
+        """Thin wrappers taking the problem's argument tuple."""
+
+        @staticmethod
+        def violation(args: tuple, t_s: float, early: bool) -> float:
+            return float(_violation(*args, float(t_s), early))
+
+        @staticmethod
+        def first_feasible(args: tuple, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+            t, ok, n = _first_feasible(*args, grid, float(tol))
+            return float(t), bool(ok), int(n)
+
+    KERNEL = _Kernel()

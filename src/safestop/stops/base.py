@@ -1,0 +1,95 @@
+"""What every stop and every stop-time problem provides, whatever the approach."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from safestop.stops.constraints import ConstraintSet
+
+
+class Stop(ABC):
+    """A planned stop trajectory from t* = ``t_start`` to rest at ``t_start + t_s``."""
+
+    approach: str
+    t_start: float
+    t_s: float
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.t_s
+
+    @abstractmethod
+    def joint_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at absolute times ``t`` (shape (T,)), each (T, nq); held at rest after."""
+
+    @abstractmethod
+    def coulomb_sign(self, t: np.ndarray) -> np.ndarray:
+        """sign(qd) for the Coulomb term, (T, nq); at and after the end, the sign of the
+        motion just before rest (the limit from inside the stop)."""
+
+    @abstractmethod
+    def stopping_distance(self) -> np.ndarray:
+        """S_s,k of eq. (3) for every robot SSL, (n_ssl,)."""
+
+    @property
+    @abstractmethod
+    def final_configuration(self) -> np.ndarray:
+        """Where the robot comes to rest."""
+
+    @property
+    @abstractmethod
+    def resume_gamma(self) -> float:
+        """The path parameter from which the robot resumes after this stop."""
+
+
+class StopProblem(ABC):
+    """Problem (5)-(6) for one safety check: which stop times t_s meet the constraints.
+
+    Subclasses give the constraint ratios |value| / limit at the checked instants of the
+    stop that lasts ``t_s``; solvers (:mod:`safestop.stops.solvers`) are separate.
+    """
+
+    constraints: ConstraintSet
+
+    @abstractmethod
+    def ratios(self, t_s: float) -> np.ndarray:
+        """|tau_i| / tau_max,i (and |qdd_i| / qdd_max,i) at the checked instants, (n_instants, m)."""
+
+    @abstractmethod
+    def stop(self, t_s: float) -> Stop:
+        """The stop trajectory of duration ``t_s``."""
+
+    def violation(self, t_s: float) -> float:
+        """max ratio - 1: feasible when <= 0."""
+        return float(np.max(self.ratios(t_s))) - 1.0
+
+    def is_feasible(self, t_s: float) -> bool:
+        return self.violation(t_s) <= 0.0
+
+    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+        """Smallest feasible t_s: first feasible grid point, refined by bisection.
+
+        Returns ``(t_s, found, evaluations)``; ``t_s`` is feasible and ``t_s - tol`` is not
+        (unless ``t_s`` is the first grid point). Kernel-backed problems override this with
+        the same algorithm compiled.
+        """
+        evals = 0
+        prev = None
+        for t in grid:
+            evals += 1
+            if self.is_feasible(float(t)):
+                if prev is None:
+                    return float(t), True, evals
+                lo, hi = prev, float(t)
+                while hi - lo > tol:
+                    mid = 0.5 * (lo + hi)
+                    evals += 1
+                    if self.is_feasible(mid):
+                        hi = mid
+                    else:
+                        lo = mid
+                return hi, True, evals
+            prev = float(t)
+        return float(grid[-1]), False, evals

@@ -1,0 +1,118 @@
+"""Approach (1): the path-consistent cubic stop of Section 3, eq. (4).
+
+q_s(t) = q(gamma_s), qd_s = q'(gamma_s) gamma_s_dot, qdd_s = q''(gamma_s) gamma_s_dot^2 +
+q'(gamma_s) gamma_s_ddot, with gamma_s the cubic of :class:`CubicStopLaw`. The torques of
+eq. (7) along it come from the path tables of :class:`PathDynamics` (computed once per path),
+so one feasibility test costs n_instants x nq multiply-adds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.stops import _pc_kernel
+from safestop.stops.base import Stop, StopProblem
+from safestop.stops.constraints import ConstraintSet
+from safestop.timing.laws import CubicStopLaw
+
+
+class PathConsistentStop(Stop):
+    """A cubic stop along the path (approach 1)."""
+
+    approach = "path_consistent"
+
+    def __init__(self, pd: PathDynamics, law: CubicStopLaw) -> None:
+        self.pd = pd
+        self.law = law
+        self.t_start = law.t_start
+        self.t_s = law.t_s
+
+    def joint_state(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        g, gd, gdd = self.law.evaluate(t)
+        path = self.pd.path
+        dq = path.dq(g)
+        return path.q(g), dq * gd[:, None], dq * gdd[:, None] + path.ddq(g) * (gd * gd)[:, None]
+
+    def coulomb_sign(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        g, gd, _ = self.law.evaluate(t)
+        motion = np.where(t >= self.t_end, self.law.final_motion_sign(), np.sign(gd))
+        return np.sign(self.pd.path.dq(g)) * motion[:, None]
+
+    def _reversal_gamma(self) -> float | None:
+        """gamma where gamma_dot changes sign inside the stop, if it does."""
+        law = self.law
+        k = law.k
+        # gamma_dot(tau) = gd0 + gdd0 tau + k tau^2 has the root tau = t_s; the other root:
+        if k == 0.0 or law.gamma_dot0 == 0.0:
+            return None
+        other = law.gamma_dot0 / (k * law.t_s)
+        if 0.0 < other < law.t_s:
+            return float(law.evaluate(law.t_start + other)[0])
+        return None
+
+    def stopping_distance(self) -> np.ndarray:
+        g_end = self.law.gamma_end
+        g_rev = self._reversal_gamma()
+        if g_rev is None:
+            return self.pd.swept_distance(self.law.gamma0, g_end)
+        return self.pd.swept_distance(self.law.gamma0, g_rev) + self.pd.swept_distance(g_rev, g_end)
+
+    @property
+    def final_configuration(self) -> np.ndarray:
+        return self.pd.path.q(self.law.gamma_end)
+
+    @property
+    def resume_gamma(self) -> float:
+        return float(np.clip(self.law.gamma_end, 0.0, 1.0))
+
+
+class PathConsistentStopProblem(StopProblem):
+    """Problem (5)-(6) for approach (1) from the path state (gamma, gamma_dot, gamma_ddot) at t*."""
+
+    def __init__(self, pd: PathDynamics, constraints: ConstraintSet, t_start: float,
+                 gamma: float, gamma_dot: float, gamma_ddot: float, *, use_kernel: bool = True) -> None:
+        self.pd = pd
+        self.constraints = constraints
+        self.t_start = float(t_start)
+        self.gamma, self.gamma_dot, self.gamma_ddot = float(gamma), float(gamma_dot), float(gamma_ddot)
+        self.u = np.linspace(0.0, 1.0, constraints.n_instants)
+        self._kernel = _pc_kernel.KERNEL if use_kernel else None
+        self._tau_max = constraints.tau_max
+        self._qdd_max = constraints.qdd_max
+
+    def law(self, t_s: float) -> CubicStopLaw:
+        return CubicStopLaw(self.t_start, self.gamma, self.gamma_dot, self.gamma_ddot, t_s)
+
+    def stop(self, t_s: float) -> PathConsistentStop:
+        return PathConsistentStop(self.pd, self.law(t_s))
+
+    def ratios(self, t_s: float) -> np.ndarray:
+        law = self.law(t_s)
+        t = self.t_start + self.u * t_s
+        g, gd, gdd = law.evaluate(t)
+        sign = np.sign(gd)
+        sign[-1] = law.final_motion_sign()
+        tau = self.pd.torque(g, gd, gdd, sign)
+        r = np.abs(tau) / self._tau_max
+        if self.constraints.acceleration is not None:
+            qdd = self.pd.joint_acceleration(g, gd, gdd)
+            r = np.concatenate([r, np.abs(qdd) / self._qdd_max], axis=1)
+        return r
+
+    def violation(self, t_s: float) -> float:
+        if self._kernel is None:
+            return super().violation(t_s)
+        return self._kernel.violation(self._args(), t_s, False)
+
+    def _args(self) -> tuple:
+        pd = self.pd
+        return (self.gamma, self.gamma_dot, self.gamma_ddot, pd.h, pd.a, pd.b, pd.c, pd.dq, pd.ddq,
+                pd.fv, pd.fc, self._tau_max, self._qdd_max, self.constraints.n_instants)
+
+    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+        if self._kernel is None:
+            return super().first_feasible(grid, tol)
+        return self._kernel.first_feasible(self._args(), grid, tol)

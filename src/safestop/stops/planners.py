@@ -1,0 +1,86 @@
+"""Stop planners: each approach turns the path state at t* into a stop-time problem.
+
+The supervisor knows only this interface, so a new approach plugs in without touching it:
+
+- ``path_consistent`` (approach 1): :class:`PathConsistentPlanner`, the cubic stop along the path;
+- ``quintic`` (approach 2): :class:`QuinticPlanner`, the joint-space quintic back to q_s,i.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.stops.base import StopProblem
+from safestop.stops.constraints import ConstraintSet
+from safestop.stops.path_consistent import PathConsistentStopProblem
+from safestop.stops.quintic import QuinticStopProblem
+
+
+class StopPlanner(ABC):
+    """Builds problem (5)-(6) for a stop that starts at t* from a state on the path."""
+
+    name: str
+
+    def __init__(self, pd: PathDynamics, constraints: ConstraintSet) -> None:
+        self.pd = pd
+        self.constraints = constraints
+
+    @abstractmethod
+    def problem(self, t_start: float, gamma: float, gamma_dot: float, gamma_ddot: float) -> StopProblem:
+        """The problem for a stop starting at ``t_start`` from (gamma, gamma_dot, gamma_ddot)."""
+
+
+class PathConsistentPlanner(StopPlanner):
+    """Approach (1)."""
+
+    name = "path_consistent"
+
+    def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
+        return PathConsistentStopProblem(self.pd, self.constraints, t_start, gamma, gamma_dot, gamma_ddot)
+
+
+class QuinticPlanner(StopPlanner):
+    """Approach (2)."""
+
+    name = "quintic"
+
+    def __init__(self, pd: PathDynamics, constraints: ConstraintSet, chain=None) -> None:
+        super().__init__(pd, constraints)
+        self.chain = chain
+        self._data = pd.robot.create_data()
+
+    def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
+        path = self.pd.path
+        dq = path.dq(gamma)
+        qd = dq * gamma_dot
+        qdd = dq * gamma_ddot + path.ddq(gamma) * gamma_dot * gamma_dot
+        return QuinticStopProblem(self.pd.robot, self.constraints, t_start, path.q(gamma), qd, qdd,
+                                  gamma, chain=self.chain, data=self._data)
+
+
+APPROACHES = {"path_consistent": PathConsistentPlanner, "quintic": QuinticPlanner}
+APPROACH_ALIASES = {"1": "path_consistent", "2": "quintic"}
+
+
+def approach_name(name: str) -> str:
+    """Canonical approach name; accepts the paper's numbers '1' and '2'."""
+    canon = APPROACH_ALIASES.get(str(name), str(name))
+    if canon not in APPROACHES:
+        raise ValueError(
+            f"approach must be one of {sorted(APPROACHES)} (or 1, 2), got {name!r}"
+        )
+    return canon
+
+
+def make_planner(name: str, pd: PathDynamics, constraints: ConstraintSet, **kw) -> StopPlanner:
+    """The planner of approach ``name``."""
+    cls = APPROACHES[approach_name(name)]
+    if cls is QuinticPlanner:
+        return cls(pd, constraints, chain=kw.get("chain"))
+    return cls(pd, constraints)
+
+
+__all__ = ["APPROACHES", "PathConsistentPlanner", "QuinticPlanner", "StopPlanner", "approach_name",
+           "make_planner"]

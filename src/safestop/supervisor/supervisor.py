@@ -1,0 +1,323 @@
+"""The online supervisor: one :meth:`Supervisor.update` per control cycle.
+
+State in (time, measured robot state, human SSLs), command out (reference q, qd, qdd) plus
+diagnostics. Every cycle at t0 while the robot moves it predicts the path state at
+t* = t0 + t_r under the current timing law, solves (5)-(6) for t_s (warm-started with the
+previous t_s), computes S_r, S_s, r_SZ and S_h and runs the intersection test. On danger
+(or on bad human data: fail-safe) it keeps the current law until t*, then follows the
+planned stop to rest, holds still, and resumes along the path once the same check passes
+for the resume law.
+
+States: ``moving`` (nominal law), ``reacting`` (t_r between detection and t*),
+``stopping``, ``stopped``, ``resuming`` (the resume blend), ``done`` (gamma = 1 reached).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from safestop.geometry.segment_distance import pairwise_segment_distance
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.robot.kinematics import frame_points, ssl_segments
+from safestop.separation.protective_distance import SeparationParameters, danger_test
+from safestop.stops.base import Stop
+from safestop.stops.planners import StopPlanner
+from safestop.stops.solvers import ExactSolver, SQPSolver
+from safestop.timing.laws import HoldLaw, NominalLaw, ResumeLaw, TimingLaw
+from safestop.validation import check_finite_scalar
+
+
+class State(str, Enum):
+    MOVING = "moving"
+    REACTING = "reacting"
+    STOPPING = "stopping"
+    STOPPED = "stopped"
+    RESUMING = "resuming"
+    DONE = "done"
+
+
+STATE_CODES = {s: i for i, s in enumerate(State)}
+
+
+@dataclass(frozen=True)
+class SupervisorSettings:
+    """Timing of the supervisor (DEFAULTS.md, "Supervisor").
+
+    Parameters
+    ----------
+    period
+        Control and safety-check period [s].
+    separation
+        t_r, v_h and xi.
+    nominal_rate
+        Nominal path rate 1 / t_n [1/s].
+    resume_blend
+        Duration of the resume ramp [s].
+    max_data_age
+        Human data older than this starts a stop [s].
+    resume_hysteresis
+        Extra margin the check must clear before resuming [m] (0: off).
+    """
+
+    period: float = 1e-3
+    separation: SeparationParameters = field(default_factory=SeparationParameters)
+    nominal_rate: float = 0.1
+    resume_blend: float = 0.5
+    max_data_age: float = 0.02
+    resume_hysteresis: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_finite_scalar("period", self.period, lo=0.0, lo_open=True)
+        check_finite_scalar("nominal_rate", self.nominal_rate, lo=0.0, lo_open=True)
+        check_finite_scalar("resume_blend", self.resume_blend, lo=0.0, lo_open=True)
+        check_finite_scalar("max_data_age", self.max_data_age, lo=0.0)
+        check_finite_scalar("resume_hysteresis", self.resume_hysteresis, lo=0.0)
+
+
+@dataclass
+class HumanObservation:
+    """The tracked person at one instant: SSL axes (m, 3), radii (m,), and when measured."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: np.ndarray
+    stamp: float
+
+
+@dataclass
+class Command:
+    """Reference for the tracking controller at this cycle."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    gamma: float
+
+
+@dataclass
+class Diagnostics:
+    """What the supervisor computed and decided at this cycle."""
+
+    t: float
+    state: State
+    t_s: float
+    r_sz: np.ndarray
+    s_h: float
+    margin: float
+    distance: float
+    pair: tuple[int, int]
+    danger: bool
+    reason: str
+    solver_flagged: bool
+    solve_seconds: float
+    checked: bool
+
+
+@dataclass
+class SupervisorOutput:
+    command: Command
+    diagnostics: Diagnostics
+
+
+@dataclass
+class _Check:
+    t_s: float
+    stop: Stop
+    r_sz: np.ndarray
+    s_h: float
+    margin: float
+    distance: float
+    pair: tuple[int, int]
+    danger: bool
+    flagged: bool
+    seconds: float
+
+
+class Supervisor:
+    """Speed and separation monitoring with optimally timed stops.
+
+    Parameters
+    ----------
+    pd
+        Path dynamics of the nominal path (tables computed once per path).
+    planner
+        The stop approach (:mod:`safestop.stops.planners`).
+    solver
+        Stop-time solver (:class:`ExactSolver` or :class:`SQPSolver`).
+    settings
+        Supervisor timing.
+    t_prev0
+        Initial t_s,prev (the upper bound by default).
+    """
+
+    def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
+                 settings: SupervisorSettings | None = None, t_prev0: float | None = None) -> None:
+        self.pd = pd
+        self.path = pd.path
+        self.robot = pd.robot
+        self.planner = planner
+        self.solver = solver
+        self.settings = settings or SupervisorSettings()
+        self.t_prev = solver.settings.t_max if t_prev0 is None else float(t_prev0)
+        self.state = State.MOVING
+        self.law: TimingLaw = NominalLaw(0.0, 0.0, self.settings.nominal_rate)
+        self.stop: Stop | None = None
+        self.reason = ""
+        self.n_stops = 0
+        self.n_flagged = 0
+        self.stops: list[Stop] = []
+        self._last: _Check | None = None
+        self._rest_q: np.ndarray | None = None
+        self._rest_gamma = 0.0
+        self._data = self.robot.create_data()
+        self._r_v = self.robot.ssl_radii
+        self._eps = 1e-9
+
+    # --- the per-cycle call -----------------------------------------------------------
+    def update(self, t: float, human: HumanObservation | None,
+               q_measured: np.ndarray | None = None) -> SupervisorOutput:
+        """One control cycle at time ``t``: decide, and return the reference for ``t``."""
+        eps = self._eps
+        if self.state is State.REACTING and t >= self.stop.t_start - eps:
+            self.state = State.STOPPING
+        if self.state is State.STOPPING and t >= self.stop.t_end - eps:
+            self._enter_stopped()
+        if self.state is State.RESUMING and t >= self.law.t_start + self.law.blend - eps:
+            self.state = State.MOVING
+
+        checked = False
+        if self.state in (State.MOVING, State.RESUMING):
+            if self.law.state(t)[0] >= 1.0 - 1e-12:
+                self._enter_done()
+            else:
+                bad = self._human_problem(t, human)
+                chk = self._check(t, self.law, human if not bad else None, q_measured)
+                checked = True
+                if bad or chk.danger:
+                    self.reason = bad or (
+                        f"danger: robot SSL {chk.pair[0] + 1} / human SSL {chk.pair[1] + 1}, "
+                        f"margin {chk.margin:.3f} m")
+                    self.state = State.REACTING
+                    self.stop = chk.stop
+                    self.stops.append(chk.stop)
+                    self.n_stops += 1
+        elif self.state is State.STOPPED:
+            if self._rest_gamma >= 1.0 - 1e-12:
+                self._enter_done()
+            else:
+                law = ResumeLaw(t, self._rest_gamma, self.settings.nominal_rate, self.settings.resume_blend)
+                bad = self._human_problem(t, human)
+                if bad:
+                    self.reason = bad
+                else:
+                    chk = self._check(t, law, human, q_measured)
+                    checked = True
+                    if not chk.danger and chk.margin >= self.settings.resume_hysteresis:
+                        self.state = State.RESUMING
+                        self.law = law
+                        self.reason = ""
+        return SupervisorOutput(self._command(t), self._diagnostics(t, checked))
+
+    # --- pieces -----------------------------------------------------------------------
+    def _human_problem(self, t: float, human: HumanObservation | None) -> str:
+        """Why the human data cannot be trusted this cycle ('' if it can)."""
+        if human is None:
+            return "fail-safe: human data missing"
+        try:
+            a = np.asarray(human.a, dtype=float)
+            b = np.asarray(human.b, dtype=float)
+            r = np.asarray(human.radius, dtype=float)
+            stamp = float(human.stamp)
+        except (TypeError, ValueError, AttributeError):
+            return "fail-safe: human data malformed"
+        if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape or r.shape != (a.shape[0],) or a.shape[0] == 0:
+            return f"fail-safe: human data malformed (shapes {a.shape}, {b.shape}, {r.shape})"
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(r))
+                and math.isfinite(stamp)):
+            return "fail-safe: human data not finite"
+        if np.any(r < 0):
+            return "fail-safe: negative human radius"
+        age = t - stamp
+        if age > self.settings.max_data_age + self._eps:
+            return f"fail-safe: human data stale ({age * 1e3:.1f} ms old)"
+        if age < -self._eps:
+            return f"fail-safe: human data from the future ({-age * 1e3:.1f} ms ahead)"
+        return ""
+
+    def _robot_segments(self, t: float, q_measured: np.ndarray | None, gamma: float):
+        if q_measured is not None and np.all(np.isfinite(q_measured)):
+            pts = frame_points(self.robot, self._data, q_measured)
+        else:
+            pts = self.path.q(gamma)
+            pts = frame_points(self.robot, self._data, pts)
+        return ssl_segments(self.robot, pts)
+
+    def _check(self, t: float, law: TimingLaw, human: HumanObservation | None,
+               q_measured: np.ndarray | None) -> _Check:
+        """One safety check of the motion under ``law`` from ``t``."""
+        sep = self.settings.separation
+        t_star = t + sep.reaction_time
+        g0 = law.state(t)[0]
+        g, gd, gdd = law.state(t_star)
+        problem = self.planner.problem(t_star, g, gd, gdd)
+        res = self.solver.solve(problem, self.t_prev)
+        self.t_prev = res.t_s
+        if res.flagged:
+            self.n_flagged += 1
+        stop = problem.stop(res.t_s)
+        s_r = self.pd.swept_distance(g0, g)
+        s_s = stop.stopping_distance()
+        r_sz = sep.safety_zone_radii(self._r_v, s_r, s_s)
+        s_h = sep.human_distance(res.t_s)
+        if human is None:
+            margin, dist, pair, danger = -math.inf, math.nan, (-1, -1), True
+        else:
+            a, b = self._robot_segments(t, q_measured, g0)
+            d, _, _ = pairwise_segment_distance(a, b, np.asarray(human.a, float), np.asarray(human.b, float),
+                                                check=False)
+            test = danger_test(d, r_sz, np.asarray(human.radius, float), s_h)
+            margin, dist, pair, danger = test.margin, test.distance, test.pair, test.danger
+        chk = _Check(res.t_s, stop, r_sz, s_h, margin, dist, pair, danger, res.flagged, res.seconds)
+        self._last = chk
+        return chk
+
+    def _enter_stopped(self) -> None:
+        self.state = State.STOPPED
+        self._rest_q = self.stop.final_configuration
+        self._rest_gamma = self.stop.resume_gamma
+        self.law = HoldLaw(self._rest_gamma)
+
+    def _enter_done(self) -> None:
+        self.state = State.DONE
+        self.law = HoldLaw(1.0)
+        self._rest_q = self.path.q(1.0)
+        self._rest_gamma = 1.0
+
+    def _command(self, t: float) -> Command:
+        if self.state is State.STOPPING:
+            q, qd, qdd = self.stop.joint_state(np.array([t]))
+            return Command(q[0], qd[0], qdd[0], float("nan") if self.stop.approach == "quintic"
+                           else float(self.stop.law.state(t)[0]))
+        if self.state in (State.STOPPED, State.DONE):
+            n = self.robot.nq
+            return Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), self._rest_gamma)
+        g, gd, gdd = self.law.state(t)
+        dq = self.path.dq(g)
+        return Command(self.path.q(g), dq * gd, dq * gdd + self.path.ddq(g) * gd * gd, g)
+
+    def _diagnostics(self, t: float, checked: bool) -> Diagnostics:
+        c = self._last
+        if c is None:
+            n = self.robot.n_ssl
+            return Diagnostics(t, self.state, math.nan, np.full(n, math.nan), math.nan, math.nan,
+                               math.nan, (-1, -1), False, self.reason, False, 0.0, checked)
+        if self.state in (State.REACTING, State.STOPPING) and self.stop is not None:
+            t_s = self.stop.t_s
+        else:
+            t_s = c.t_s
+        return Diagnostics(t, self.state, t_s, c.r_sz, c.s_h, c.margin, c.distance, c.pair, c.danger,
+                           self.reason, c.flagged and checked, c.seconds if checked else 0.0, checked)

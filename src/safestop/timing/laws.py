@@ -1,0 +1,181 @@
+"""Timing laws gamma(t): how the robot moves along its path in time.
+
+One concept with several kinds, all answering :meth:`TimingLaw.evaluate` with
+(gamma, gamma_dot, gamma_ddot) at absolute times:
+
+- :class:`NominalLaw`: constant path rate, gamma(t) = gamma_0 + (t - t_0) / t_n.
+- :class:`CubicStopLaw`: the stop of Section 3, a cubic gamma_s(t) on [t*, t* + t_s] with
+  gamma_s(t*) = gamma(t*), gamma_s_dot(t*) = gamma_dot(t*), gamma_s_ddot(t*) = gamma_ddot(t*)
+  and gamma_s_dot(t* + t_s) = 0; gamma_s(t* + t_s) is free. It then holds still.
+- :class:`ResumeLaw`: from rest, the path rate ramps from 0 to the nominal rate with a
+  quintic blend whose acceleration is zero at both ends, then continues at the nominal rate.
+- :class:`HoldLaw`: at rest at one gamma.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from safestop.validation import check_finite_scalar
+
+
+class TimingLaw(ABC):
+    """gamma(t) and its first two time derivatives."""
+
+    @abstractmethod
+    def evaluate(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(gamma, gamma_dot, gamma_ddot) at absolute time(s) ``t``."""
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` at one time, as Python floats."""
+        g, gd, gdd = self.evaluate(float(t))
+        return float(g), float(gd), float(gdd)
+
+
+@dataclass(frozen=True)
+class NominalLaw(TimingLaw):
+    """gamma(t) = gamma_0 + rate (t - t_0)."""
+
+    t0: float
+    gamma0: float
+    rate: float
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        return (self.gamma0 + self.rate * (t - self.t0), np.full_like(t, self.rate), np.zeros_like(t))
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        return self.gamma0 + self.rate * (t - self.t0), self.rate, 0.0
+
+
+@dataclass(frozen=True)
+class HoldLaw(TimingLaw):
+    """At rest at ``gamma``."""
+
+    gamma: float
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.full_like(t, self.gamma), np.zeros_like(t), np.zeros_like(t)
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        return self.gamma, 0.0, 0.0
+
+
+@dataclass(frozen=True)
+class CubicStopLaw(TimingLaw):
+    """The path-consistent stop of Section 3.
+
+    With tau = t - t_start in [0, t_s] and k = -(gamma_dot_0 + gamma_ddot_0 t_s) / t_s^2,
+
+        gamma_s(tau)      = gamma_0 + gamma_dot_0 tau + gamma_ddot_0 tau^2 / 2 + k tau^3 / 3
+        gamma_s_dot(tau)  = gamma_dot_0 + gamma_ddot_0 tau + k tau^2
+        gamma_s_ddot(tau) = gamma_ddot_0 + 2 k tau
+
+    so gamma_s_dot(t_s) = 0, and the four boundary conditions of the paper hold.
+    """
+
+    t_start: float
+    gamma0: float
+    gamma_dot0: float
+    gamma_ddot0: float
+    t_s: float
+
+    def __post_init__(self) -> None:
+        check_finite_scalar("CubicStopLaw.t_s", self.t_s, lo=0.0, lo_open=True)
+        for name in ("t_start", "gamma0", "gamma_dot0", "gamma_ddot0"):
+            check_finite_scalar(f"CubicStopLaw.{name}", getattr(self, name))
+
+    @property
+    def k(self) -> float:
+        return -(self.gamma_dot0 + self.gamma_ddot0 * self.t_s) / self.t_s**2
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.t_s
+
+    @property
+    def gamma_end(self) -> float:
+        """Where the stop comes to rest: gamma_s(t* + t_s)."""
+        ts = self.t_s
+        return self.gamma0 + self.gamma_dot0 * ts + self.gamma_ddot0 * ts**2 / 2 + self.k * ts**3 / 3
+
+    def gamma_dddot(self) -> float:
+        """The constant jerk of the cubic, 2 k."""
+        return 2.0 * self.k
+
+    def final_motion_sign(self) -> float:
+        """Sign of gamma_dot just before rest (the limit from inside the stop).
+
+        gamma_dot(t_s - e) ~ -gamma_ddot(t_s) e + k e^2, so the sign is that of
+        -gamma_ddot(t_s), or of k when gamma_ddot(t_s) = 0.
+        """
+        gdd_end = self.gamma_ddot0 + 2.0 * self.k * self.t_s
+        if gdd_end != 0.0:
+            return float(-np.sign(gdd_end))
+        return float(np.sign(self.k))
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        tau = min(max(t - self.t_start, 0.0), self.t_s)
+        k = self.k
+        g = self.gamma0 + tau * (self.gamma_dot0 + tau * (self.gamma_ddot0 / 2 + tau * k / 3))
+        if t >= self.t_end:
+            return g, 0.0, (self.gamma_ddot0 + 2.0 * k * tau) if t == self.t_end else 0.0
+        return g, self.gamma_dot0 + tau * (self.gamma_ddot0 + tau * k), self.gamma_ddot0 + 2.0 * k * tau
+
+    def evaluate(self, t):
+        tau = np.clip(np.asarray(t, dtype=float) - self.t_start, 0.0, self.t_s)
+        k = self.k
+        g = self.gamma0 + tau * (self.gamma_dot0 + tau * (self.gamma_ddot0 / 2 + tau * k / 3))
+        gd = self.gamma_dot0 + tau * (self.gamma_ddot0 + tau * k)
+        gdd = self.gamma_ddot0 + 2.0 * k * tau
+        t = np.asarray(t, dtype=float)
+        # At t = t* + t_s itself the speed is zero and the acceleration is the limit from
+        # inside the stop (the cubic's acceleration jumps to zero only after the end).
+        gd = np.where(t >= self.t_end, 0.0, gd)
+        gdd = np.where(t > self.t_end, 0.0, gdd)
+        return g, gd, gdd
+
+
+@dataclass(frozen=True)
+class ResumeLaw(TimingLaw):
+    """Restart from rest: a quintic ramp of the path rate over ``blend`` seconds, then nominal.
+
+    With u = (t - t_start) / T_b in [0, 1], s(u) = 10u^3 - 15u^4 + 6u^5:
+    gamma_dot = rate s(u), gamma_ddot = rate s'(u) / T_b (zero at both ends),
+    gamma = gamma_0 + rate T_b (2.5 u^4 - 3 u^5 + u^6).
+    """
+
+    t_start: float
+    gamma0: float
+    rate: float
+    blend: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_finite_scalar("ResumeLaw.blend", self.blend, lo=0.0, lo_open=True)
+        check_finite_scalar("ResumeLaw.rate", self.rate, lo=0.0)
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        tb = self.blend
+        if t > self.t_start + tb:
+            return self.gamma0 + self.rate * (tb / 2 + (t - self.t_start - tb)), self.rate, 0.0
+        u = min(max((t - self.t_start) / tb, 0.0), 1.0)
+        return (self.gamma0 + self.rate * tb * u**4 * (2.5 + u * (-3.0 + u)),
+                self.rate * u**3 * (10.0 + u * (-15.0 + 6.0 * u)),
+                self.rate / tb * 30.0 * u * u * (1.0 - u) ** 2)
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        tb = self.blend
+        u = np.clip((t - self.t_start) / tb, 0.0, 1.0)
+        g_blend = self.gamma0 + self.rate * tb * u**4 * (2.5 + u * (-3.0 + u))
+        gd_blend = self.rate * u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+        gdd_blend = self.rate / tb * 30.0 * u * u * (1.0 - u) ** 2
+        after = t > self.t_start + tb
+        g = np.where(after, self.gamma0 + self.rate * (tb / 2 + (t - self.t_start - tb)), g_blend)
+        gd = np.where(after, self.rate, gd_blend)
+        gdd = np.where(after, 0.0, gdd_blend)
+        return g, gd, gdd
