@@ -45,7 +45,7 @@ FloatArray = NDArray[np.float64]
 MAX_COORDINATE = 1e150
 
 #: Segments with ``sin(angle between them) <`` this are treated as parallel.
-PARALLEL_TOLERANCE = 64.0 * float(np.finfo(np.float64).eps)
+PARALLEL_TOLERANCE = 4.0 * float(np.finfo(np.float64).eps)
 
 # 0-d arrays instead of Python floats: ufuncs skip the scalar conversion (~0.1 us each).
 _PAR2 = np.asarray(PARALLEL_TOLERANCE**2)
@@ -134,15 +134,12 @@ def _solve(
     perp = x - ratios[..., None] * d2  # (d1_perp, w_perp), both orthogonal to d2
     dots = _vecdot(perp, perp[0])  # (|d1_perp|^2, w_perp . d1_perp)
     # Closest point of the infinite lines; s = 0 if (nearly) parallel, as any s is optimal.
-    threshold = a * _PAR2
-    s = np.where(
-        dots[0] > threshold, dots[1] / np.maximum(dots[0], threshold), _ZERO
-    )
-    s = np.minimum(np.maximum(s, _ZERO), _ONE)
+    skew = dots[0] > a * _PAR2
+    s = np.divide(dots[1], dots[0], out=np.zeros(shape), where=skew).clip(_ZERO, _ONE)
     # Best t for that s, clamped; then best s for that t, clamped (Ericson 5.1.9).
-    t = np.minimum(np.maximum(ratios[0] * s - ratios[1], _ZERO), _ONE)
+    t = (ratios[0] * s - ratios[1]).clip(_ZERO, _ONE)
     u = w + t[..., None] * d2  # Q(t) - p0
-    s = np.minimum(np.maximum(_vecdot(u, x[0]) / a, _ZERO), _ONE)
+    s = (_vecdot(u, x[0]) / a).clip(_ZERO, _ONE)
     v = s[..., None] * x[0] - u  # P(s) - Q(t)
     return np.sqrt(_vecdot(v, v)), s, t
 

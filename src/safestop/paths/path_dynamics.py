@@ -23,7 +23,12 @@ import numpy as np
 import pinocchio as pin
 
 from safestop.paths.quintic_path import QuinticPath
-from safestop.robot.kinematics import end_cap_velocities, frame_points_and_velocities, ssl_segments
+from safestop.robot.kinematics import (
+    end_cap_speed,
+    end_cap_velocities,
+    frame_points_and_velocities,
+    ssl_segments,
+)
 from safestop.robot.model import RobotModel
 
 
@@ -41,7 +46,8 @@ class PathDynamics:
         five-segment path, 1 ms of nominal motion at t_n = 10 s).
     """
 
-    def __init__(self, robot: RobotModel, path: QuinticPath, nodes_per_segment: int = 2000) -> None:
+    def __init__(self, robot: RobotModel, path: QuinticPath, nodes_per_segment: int = 2000,
+                 chain=None) -> None:
         if nodes_per_segment < 4:
             raise ValueError(f"nodes_per_segment must be >= 4, got {nodes_per_segment}")
         self.robot = robot
@@ -52,6 +58,34 @@ class PathDynamics:
         self.q = path.q(self.gamma)
         self.dq = path.dq(self.gamma)
         self.ddq = path.ddq(self.gamma)
+        if chain is None:
+            from safestop.stops.planners import default_chain
+
+            chain = default_chain(robot)
+        if chain is not None:
+            self._tabulate_batched(robot, chain)
+        else:
+            self._tabulate(robot)
+        self.W = np.concatenate(
+            [np.zeros((1, robot.n_ssl)), np.cumsum(0.5 * (self.cap_speed[1:] + self.cap_speed[:-1]) * self.h, axis=0)]
+        )
+        fr = robot.friction
+        if fr.kind == "sigmoid":
+            raise NotImplementedError("PathDynamics supports the linear friction model of eq. (7)")
+        self.fv = fr.viscous.copy() if fr.kind == "linear" else np.zeros(robot.nq)
+        self.fc = fr.coulomb.copy() if fr.kind == "linear" else np.zeros(robot.nq)
+
+    def _tabulate_batched(self, robot: RobotModel, chain) -> None:
+        """The tables with the compiled chain: the same quantities, one call per table."""
+        z = np.zeros_like(self.q)
+        self.c = chain.rnea(self.q, z, z, friction=False)
+        self.b = chain.rnea(self.q, self.dq, self.ddq, friction=False) - self.c
+        self.a = chain.rnea(self.q, z, self.dq, friction=False) - self.c
+        pos, vel = chain.point_kinematics(self.q, self.dq)
+        self.cap_speed = end_cap_speed(robot, pos, vel)
+
+    def _tabulate(self, robot: RobotModel) -> None:
+        """The tables with Pinocchio, node by node (reference and fallback)."""
         model = robot.pin_model
         data = robot.create_data()
         n = self.gamma.size
@@ -73,15 +107,6 @@ class PathDynamics:
             vae, vbe = end_cap_velocities(a_pt, b_pt, va, vb, radii)
             cap[k] = np.maximum(np.linalg.norm(vae, axis=-1), np.linalg.norm(vbe, axis=-1))
         self.cap_speed = cap
-        # Cumulative trapezoid of w_k(gamma): W_k(gamma_i).
-        self.W = np.concatenate(
-            [np.zeros((1, robot.n_ssl)), np.cumsum(0.5 * (cap[1:] + cap[:-1]) * self.h, axis=0)]
-        )
-        fr = robot.friction
-        if fr.kind == "sigmoid":
-            raise NotImplementedError("PathDynamics supports the linear friction model of eq. (7)")
-        self.fv = fr.viscous.copy() if fr.kind == "linear" else np.zeros(robot.nq)
-        self.fc = fr.coulomb.copy() if fr.kind == "linear" else np.zeros(robot.nq)
 
     # --- interpolation ---------------------------------------------------------------
     def _locate(self, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -116,6 +141,12 @@ class PathDynamics:
         dq, ddq = self.interpolate(self.dq, gamma), self.interpolate(self.ddq, gamma)
         return dq * np.atleast_1d(gamma_ddot)[:, None] + ddq * np.atleast_1d(gamma_dot)[:, None] ** 2
 
+    def _w_at(self, gamma: float) -> np.ndarray:
+        x = min(max(gamma, 0.0), 1.0) / self.h
+        i = min(int(x), self.gamma.size - 2)
+        f = x - i
+        return self.W[i] + f * (self.W[i + 1] - self.W[i])
+
     def swept_distance(self, gamma_from: float, gamma_to: float) -> np.ndarray:
         """Distance covered by each SSL's fastest end cap between two path points, (n_ssl,)."""
-        return np.abs(self.interpolate(self.W, gamma_to) - self.interpolate(self.W, gamma_from))
+        return np.abs(self._w_at(float(gamma_to)) - self._w_at(float(gamma_from)))

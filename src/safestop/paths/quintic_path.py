@@ -71,6 +71,21 @@ class QuinticPath:
         value = self.delta[j] * (smoothstep5(u, order) * self.n_segments**order)[..., None]
         return np.where(inside, value, 0.0)
 
+    def state(self, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q', q'') at one gamma: the per-cycle fast path (no array broadcasting)."""
+        if gamma <= 0.0 or gamma >= 1.0:
+            z = np.zeros(self.nq)
+            return (self.waypoints[0] if gamma <= 0.0 else self.waypoints[-1]).copy(), z, z.copy()
+        x = gamma * self.n_segments
+        j = min(int(x), self.n_segments - 1)
+        u = x - j
+        k = self.n_segments
+        d = self.delta[j]
+        s0 = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+        s1 = 30.0 * u * u * (1.0 - u) ** 2 * k
+        s2 = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) * k * k
+        return self.waypoints[j] + d * s0, d * s1, d * s2
+
     def q(self, gamma: float | np.ndarray) -> np.ndarray:
         return self.evaluate(gamma, 0)
 

@@ -29,6 +29,8 @@ _AXES: dict[str, np.ndarray | None] = {
     "JointModelRevoluteUnaligned": None,
 }
 
+_AXIS_TOL = 1e-9  #: accepted deviation of |axis| from 1
+
 
 def _frozen(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
     arr = np.array(value, dtype=np.float64, order="C")  # a private copy
@@ -94,10 +96,14 @@ class SerialChain:
     def __post_init__(self) -> None:
         n = int(np.shape(self.mass)[0]) if np.ndim(self.mass) == 1 else -1
         if n < 1:
-            raise ValueError(f"SerialChain.mass must have shape (n,) with n >= 1, got {np.shape(self.mass)}")
+            raise ValueError(
+                f"SerialChain.mass must have shape (n,) with n >= 1, got {np.shape(self.mass)}"
+            )
         m = int(np.shape(self.point_joint)[0]) if np.ndim(self.point_joint) == 1 else -1
         if m < 0:
-            raise ValueError(f"SerialChain.point_joint must have shape (m,), got {np.shape(self.point_joint)}")
+            raise ValueError(
+                f"SerialChain.point_joint must have shape (m,), got {np.shape(self.point_joint)}"
+            )
         shapes = {
             "R": (n, 3, 3), "p": (n, 3), "axis": (n, 3), "mass": (n,), "com": (n, 3),
             "inertia": (n, 3, 3), "armature": (n,), "gravity": (3,), "fv": (n,), "fc": (n,),
@@ -107,7 +113,9 @@ class SerialChain:
             object.__setattr__(self, name, _frozen(getattr(self, name), shape, name))
         pj = np.array(self.point_joint, dtype=np.int64)
         if np.any((pj < -1) | (pj >= n)):
-            raise ValueError(f"SerialChain.point_joint must lie in [-1, {n - 1}], got {pj.tolist()}")
+            raise ValueError(
+                f"SerialChain.point_joint must lie in [-1, {n - 1}], got {pj.tolist()}"
+            )
         pj.setflags(write=False)
         object.__setattr__(self, "point_joint", pj)
         if self.friction_kind not in ("linear", "none"):
@@ -115,9 +123,11 @@ class SerialChain:
                 f"SerialChain.friction_kind must be 'linear' or 'none', got {self.friction_kind!r}"
             )
         norms = np.linalg.norm(self.axis, axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-12)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > _AXIS_TOL)
         if bad.size:
-            raise ValueError(f"SerialChain.axis[{int(bad[0])}] must be a unit vector, got {self.axis[bad[0]]}")
+            raise ValueError(
+                f"SerialChain.axis[{int(bad[0])}] must be a unit vector, got {self.axis[bad[0]]}"
+            )
 
         table = np.zeros((n, _k.NCOL))
         table[:, _k.C_R:_k.C_R + 9] = self.R.reshape(n, 9)
@@ -136,6 +146,12 @@ class SerialChain:
         table[:, _k.C_ARMATURE] = self.armature
         table[:, _k.C_FV] = self.fv
         table[:, _k.C_FC] = self.fc
+        for i, (rot, e) in enumerate(zip(self.R, self.axis, strict=True)):
+            # Rodrigues split R Rot(e, q) = cos(q) P + sin(q) Q + U, for general axes.
+            skew = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
+            table[i, _k.C_RP:_k.C_RP + 9] = (rot @ (np.eye(3) - np.outer(e, e))).ravel()
+            table[i, _k.C_RQ:_k.C_RQ + 9] = (rot @ skew).ravel()
+            table[i, _k.C_RU:_k.C_RU + 9] = (rot @ np.outer(e, e)).ravel()
         table.setflags(write=False)
         points = np.zeros((m, 4))
         points[:, 0] = pj
@@ -191,7 +207,13 @@ class SerialChain:
             axis = _AXES[kind]
             if axis is None:
                 axis = np.array(joint.extract().axis, dtype=float)
-                axis = axis / np.linalg.norm(axis)  # Pinocchio normalises too
+                # Pinocchio takes the axis as given and its rotation formula assumes a unit
+                # vector; normalising here would silently disagree with the model.
+                if abs(np.linalg.norm(axis) - 1.0) > _AXIS_TOL:
+                    raise ValueError(
+                        f"SerialChain: joint {name!r} (id {jid}) has axis {axis.tolist()} of "
+                        f"norm {np.linalg.norm(axis):.6g}; a unit vector is required"
+                    )
             placement = model.jointPlacements[jid]
             inertia = model.inertias[jid]
             arrays["R"].append(np.array(placement.rotation))
@@ -201,7 +223,7 @@ class SerialChain:
             arrays["com"].append(np.array(inertia.lever))
             arrays["inertia"].append(np.array(inertia.inertia))
         frame_ids = [model.getFrameId(f) if isinstance(f, str) else int(f) for f in point_frames]
-        for f, fid in zip(point_frames, frame_ids):
+        for f, fid in zip(point_frames, frame_ids, strict=True):
             if not 0 <= fid < model.nframes:
                 raise ValueError(f"SerialChain: {f!r} is not a frame of the model")
         frames = [model.frames[fid] for fid in frame_ids]
@@ -246,7 +268,8 @@ class SerialChain:
             )
         if friction and fr.kind == "linear":
             fv, fc = fr.viscous, fr.coulomb
-        return cls.from_model(robot.pin_model, [int(i) for i in robot.point_frame_ids], fv=fv, fc=fc)
+        frames = [int(i) for i in robot.point_frame_ids]
+        return cls.from_model(robot.pin_model, frames, fv=fv, fc=fc)
 
     # --- sizes ------------------------------------------------------------------------
     @property
@@ -343,7 +366,9 @@ class SerialChain:
         """The inputs as C-contiguous finite float64 arrays of one shape (n,) or (T, n)."""
         q = np.ascontiguousarray(q, dtype=np.float64)
         if q.ndim not in (1, 2) or q.shape[-1] != self.n:
-            raise ValueError(f"SerialChain: q must have shape ({self.n},) or (T, {self.n}), got {q.shape}")
+            raise ValueError(
+                f"SerialChain: q must have shape ({self.n},) or (T, {self.n}), got {q.shape}"
+            )
         res = []
         for name, a in (("q", q), ("qd", qd), ("qdd", qdd), ("coulomb_sign", sign)):
             if a is None:

@@ -44,7 +44,11 @@ C_INERTIA = 20  #: rotational inertia about the COM in the joint frame, row-majo
 C_ARMATURE = 29
 C_FV = 30  #: viscous friction coefficient
 C_FC = 31  #: Coulomb friction coefficient
-NCOL = 32
+# R Rot(axis, q) = cos(q) P + sin(q) Q + U (Rodrigues), used for AXIS_GENERAL:
+C_RP = 32  #: P = R (I - a a^T), row-major 3x3
+C_RQ = 41  #: Q = R [a]x
+C_RU = 50  #: U = R a a^T
+NCOL = 59
 
 AXIS_X, AXIS_Y, AXIS_Z, AXIS_GENERAL = 0, 1, 2, 3
 
@@ -53,6 +57,11 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = 0, 1, 2
 
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)
 # stored as a float, columns 1:4 the frame origin in that joint's frame.
+
+# Layout. Both kernels loop over joints outside and over the states of the batch inside,
+# keeping per-state quantities in the rows of one (rows, T) workspace: the states are
+# independent, so the CPU overlaps them, and every table entry is loaded once per joint
+# rather than once per state (about 25% faster than one state after the other).
 
 
 def _jit(fn):
@@ -64,45 +73,48 @@ def _jit(fn):
 
 
 @_jit
-def _joint_rotation(row: np.ndarray, c: float, s: float, out: np.ndarray) -> None:
-    """Write R_placement @ Rot(axis, q) (row-major, 9 values) into ``out``.
+def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, work: np.ndarray, o: int) -> None:
+    """Write R_placement Rot(axis_i, q[t, i]) of joint ``i`` into ``work[o:o + 9, t]``.
 
-    ``c``, ``s`` are cos(q), sin(q). For a coordinate axis k the rotation mixes only the
-    two other columns of the placement, 12 multiplications instead of 27 plus Rodrigues.
+    Row-major, one column per state t. For a coordinate axis k only the two other columns
+    of the placement mix (12 multiplications); a general axis takes the Rodrigues form.
     """
-    kind = int(row[C_KIND])
+    n_t = q.shape[0]
+    kind = int(table[i, C_KIND])
     if kind != AXIS_GENERAL:
-        k = kind
-        ki = (k + 1) % 3
-        kj = (k + 2) % 3
-        for r in range(3):
-            ri = row[C_R + 3 * r + ki]
-            rj = row[C_R + 3 * r + kj]
-            out[3 * r + k] = row[C_R + 3 * r + k]
-            out[3 * r + ki] = c * ri + s * rj
-            out[3 * r + kj] = c * rj - s * ri
-        return
-    ax = row[C_AXIS]
-    ay = row[C_AXIS + 1]
-    az = row[C_AXIS + 2]
-    t = 1.0 - c
-    # Rodrigues: Rot = c I + s [a]x + (1 - c) a a^T
-    m00 = c + t * ax * ax
-    m01 = t * ax * ay - s * az
-    m02 = t * ax * az + s * ay
-    m10 = t * ay * ax + s * az
-    m11 = c + t * ay * ay
-    m12 = t * ay * az - s * ax
-    m20 = t * az * ax - s * ay
-    m21 = t * az * ay + s * ax
-    m22 = c + t * az * az
-    for r in range(3):
-        p0 = row[C_R + 3 * r]
-        p1 = row[C_R + 3 * r + 1]
-        p2 = row[C_R + 3 * r + 2]
-        out[3 * r] = p0 * m00 + p1 * m10 + p2 * m20
-        out[3 * r + 1] = p0 * m01 + p1 * m11 + p2 * m21
-        out[3 * r + 2] = p0 * m02 + p1 * m12 + p2 * m22
+        k0 = kind
+        k1 = (kind + 1) % 3
+        k2 = (kind + 2) % 3
+        a0 = table[i, C_R + k0]
+        a1 = table[i, C_R + 3 + k0]
+        a2 = table[i, C_R + 6 + k0]
+        b0 = table[i, C_R + k1]
+        b1 = table[i, C_R + 3 + k1]
+        b2 = table[i, C_R + 6 + k1]
+        d0 = table[i, C_R + k2]
+        d1 = table[i, C_R + 3 + k2]
+        d2 = table[i, C_R + 6 + k2]
+        for t in range(n_t):
+            qi = q[t, i]
+            c = math.cos(qi)
+            s = math.sin(qi)
+            work[o + k0, t] = a0
+            work[o + 3 + k0, t] = a1
+            work[o + 6 + k0, t] = a2
+            work[o + k1, t] = c * b0 + s * d0
+            work[o + 3 + k1, t] = c * b1 + s * d1
+            work[o + 6 + k1, t] = c * b2 + s * d2
+            work[o + k2, t] = c * d0 - s * b0
+            work[o + 3 + k2, t] = c * d1 - s * b1
+            work[o + 6 + k2, t] = c * d2 - s * b2
+    else:
+        for t in range(n_t):
+            qi = q[t, i]
+            c = math.cos(qi)
+            s = math.sin(qi)
+            for k in range(9):
+                work[o + k, t] = (c * table[i, C_RP + k] + s * table[i, C_RQ + k]
+                                  + table[i, C_RU + k])
 
 
 @_jit
@@ -131,28 +143,62 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
     """
     n_t = q.shape[0]
     n = table.shape[0]
-    # Per joint: the rotation parent -> joint (9), the force (3) and the moment about the
-    # joint origin (3) of the joint's own body; allocated once per call, not per state.
-    work = np.empty((n, 15))
+    # Rows 0-8: angular velocity, angular acceleration and origin acceleration of the
+    # current joint's parent (forward pass); rows 9-14: force and moment that the subtree
+    # below exerts on the current joint (backward pass); 15 rows per joint from row 15:
+    # its rotation from the parent (9), and the force (3) and moment about its origin (3)
+    # of its own body.
+    work = np.empty((15 + 15 * n, n_t))
     for t in range(n_t):
-        # Parent (universe) state: at rest, accelerating upward at -gravity.
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        dwx = 0.0
-        dwy = 0.0
-        dwz = 0.0
-        ax = -gravity[0]
-        ay = -gravity[1]
-        az = -gravity[2]
-        for i in range(n):
-            row = table[i]
-            wk = work[i]
-            qi = q[t, i]
-            _joint_rotation(row, math.cos(qi), math.sin(qi), wk)
-            px = row[C_P]
-            py = row[C_P + 1]
-            pz = row[C_P + 2]
+        for k in range(6):
+            work[k, t] = 0.0
+        # The universe at rest, accelerating upward at -gravity: gravity for free.
+        work[6, t] = -gravity[0]
+        work[7, t] = -gravity[1]
+        work[8, t] = -gravity[2]
+        for k in range(9, 15):
+            work[k, t] = 0.0
+    for i in range(n):
+        o = 15 + 15 * i
+        _joint_rotations(table, i, q, work, o)
+        px = table[i, C_P]
+        py = table[i, C_P + 1]
+        pz = table[i, C_P + 2]
+        ex = table[i, C_AXIS]
+        ey = table[i, C_AXIS + 1]
+        ez = table[i, C_AXIS + 2]
+        mass = table[i, C_MASS]
+        gx = table[i, C_COM]
+        gy = table[i, C_COM + 1]
+        gz = table[i, C_COM + 2]
+        i00 = table[i, C_INERTIA]
+        i01 = table[i, C_INERTIA + 1]
+        i02 = table[i, C_INERTIA + 2]
+        i10 = table[i, C_INERTIA + 3]
+        i11 = table[i, C_INERTIA + 4]
+        i12 = table[i, C_INERTIA + 5]
+        i20 = table[i, C_INERTIA + 6]
+        i21 = table[i, C_INERTIA + 7]
+        i22 = table[i, C_INERTIA + 8]
+        for t in range(n_t):
+            r00 = work[o, t]
+            r01 = work[o + 1, t]
+            r02 = work[o + 2, t]
+            r10 = work[o + 3, t]
+            r11 = work[o + 4, t]
+            r12 = work[o + 5, t]
+            r20 = work[o + 6, t]
+            r21 = work[o + 7, t]
+            r22 = work[o + 8, t]
+            wx = work[0, t]
+            wy = work[1, t]
+            wz = work[2, t]
+            dwx = work[3, t]
+            dwy = work[4, t]
+            dwz = work[5, t]
+            ax = work[6, t]
+            ay = work[7, t]
+            az = work[8, t]
             # Acceleration of this joint's origin, in the parent frame.
             cx = wy * pz - wz * py
             cy = wz * px - wx * pz
@@ -160,15 +206,6 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
             ux = ax + dwy * pz - dwz * py + wy * cz - wz * cy
             uy = ay + dwz * px - dwx * pz + wz * cx - wx * cz
             uz = az + dwx * py - dwy * px + wx * cy - wy * cx
-            r00 = wk[0]
-            r01 = wk[1]
-            r02 = wk[2]
-            r10 = wk[3]
-            r11 = wk[4]
-            r12 = wk[5]
-            r20 = wk[6]
-            r21 = wk[7]
-            r22 = wk[8]
             # Into this joint's frame: x_i = R^T x_parent.
             ax = r00 * ux + r10 * uy + r20 * uz
             ay = r01 * ux + r11 * uy + r21 * uz
@@ -179,9 +216,6 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
             ddx = r00 * dwx + r10 * dwy + r20 * dwz
             ddy = r01 * dwx + r11 * dwy + r21 * dwz
             ddz = r02 * dwx + r12 * dwy + r22 * dwz
-            ex = row[C_AXIS]
-            ey = row[C_AXIS + 1]
-            ez = row[C_AXIS + 2]
             sv = qd[t, i]
             sa = qdd[t, i]
             # w = R^T w_p + e qd;  dw = R^T dw_p + e qdd + (R^T w_p) x e qd
@@ -191,56 +225,54 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
             dwx = ddx + ex * sa + (vy * ez - vz * ey) * sv
             dwy = ddy + ey * sa + (vz * ex - vx * ez) * sv
             dwz = ddz + ez * sa + (vx * ey - vy * ex) * sv
-            # Acceleration of the centre of mass.
-            mass = row[C_MASS]
-            gx = row[C_COM]
-            gy = row[C_COM + 1]
-            gz = row[C_COM + 2]
+            # Newton: F = m (a + dw x c + w x (w x c)) at the centre of mass c.
             cx = wy * gz - wz * gy
             cy = wz * gx - wx * gz
             cz = wx * gy - wy * gx
             fx = mass * (ax + dwy * gz - dwz * gy + wy * cz - wz * cy)
             fy = mass * (ay + dwz * gx - dwx * gz + wz * cx - wx * cz)
             fz = mass * (az + dwx * gy - dwy * gx + wx * cy - wy * cx)
-            # Euler: N = I dw + w x (I w), then the moment about the joint origin N + c x F.
-            i00 = row[C_INERTIA]
-            i01 = row[C_INERTIA + 1]
-            i02 = row[C_INERTIA + 2]
-            i10 = row[C_INERTIA + 3]
-            i11 = row[C_INERTIA + 4]
-            i12 = row[C_INERTIA + 5]
-            i20 = row[C_INERTIA + 6]
-            i21 = row[C_INERTIA + 7]
-            i22 = row[C_INERTIA + 8]
+            # Euler: N = I dw + w x (I w); stored as the moment about the origin N + c x F.
             hx = i00 * wx + i01 * wy + i02 * wz
             hy = i10 * wx + i11 * wy + i12 * wz
             hz = i20 * wx + i21 * wy + i22 * wz
-            wk[9] = fx
-            wk[10] = fy
-            wk[11] = fz
-            wk[12] = i00 * dwx + i01 * dwy + i02 * dwz + wy * hz - wz * hy + gy * fz - gz * fy
-            wk[13] = i10 * dwx + i11 * dwy + i12 * dwz + wz * hx - wx * hz + gz * fx - gx * fz
-            wk[14] = i20 * dwx + i21 * dwy + i22 * dwz + wx * hy - wy * hx + gx * fy - gy * fx
-        # Backward pass; (gx, gy, gz), (hx, hy, hz): force and moment that the child exerts,
-        # already in this joint's frame.
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        hx = 0.0
-        hy = 0.0
-        hz = 0.0
-        for i in range(n - 1, -1, -1):
-            row = table[i]
-            wk = work[i]
-            fx = wk[9] + gx
-            fy = wk[10] + gy
-            fz = wk[11] + gz
-            nx = wk[12] + hx
-            ny = wk[13] + hy
-            nz = wk[14] + hz
-            sa = qdd[t, i]
-            tau = row[C_AXIS] * nx + row[C_AXIS + 1] * ny + row[C_AXIS + 2] * nz
-            tau += row[C_ARMATURE] * sa
+            work[o + 9, t] = fx
+            work[o + 10, t] = fy
+            work[o + 11, t] = fz
+            work[o + 12, t] = (i00 * dwx + i01 * dwy + i02 * dwz + wy * hz - wz * hy
+                               + gy * fz - gz * fy)
+            work[o + 13, t] = (i10 * dwx + i11 * dwy + i12 * dwz + wz * hx - wx * hz
+                               + gz * fx - gx * fz)
+            work[o + 14, t] = (i20 * dwx + i21 * dwy + i22 * dwz + wx * hy - wy * hx
+                               + gx * fy - gy * fx)
+            work[0, t] = wx
+            work[1, t] = wy
+            work[2, t] = wz
+            work[3, t] = dwx
+            work[4, t] = dwy
+            work[5, t] = dwz
+            work[6, t] = ax
+            work[7, t] = ay
+            work[8, t] = az
+    for i in range(n - 1, -1, -1):
+        o = 15 + 15 * i
+        px = table[i, C_P]
+        py = table[i, C_P + 1]
+        pz = table[i, C_P + 2]
+        ex = table[i, C_AXIS]
+        ey = table[i, C_AXIS + 1]
+        ez = table[i, C_AXIS + 2]
+        arm = table[i, C_ARMATURE]
+        fv = table[i, C_FV]
+        fc = table[i, C_FC]
+        for t in range(n_t):
+            fx = work[o + 9, t] + work[9, t]
+            fy = work[o + 10, t] + work[10, t]
+            fz = work[o + 11, t] + work[11, t]
+            nx = work[o + 12, t] + work[12, t]
+            ny = work[o + 13, t] + work[13, t]
+            nz = work[o + 14, t] + work[14, t]
+            tau = ex * nx + ey * ny + ez * nz + arm * qdd[t, i]
             if friction != FRICTION_OFF:
                 sv = qd[t, i]
                 if friction == FRICTION_GIVEN_SIGN:
@@ -251,18 +283,27 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
                     sg = -1.0
                 else:
                     sg = 0.0
-                tau += row[C_FV] * sv + row[C_FC] * sg
+                tau += fv * sv + fc * sg
             out[t, i] = tau
             # Force and moment on the parent, in the parent frame: R f, R n + p x (R f).
-            px = row[C_P]
-            py = row[C_P + 1]
-            pz = row[C_P + 2]
-            gx = wk[0] * fx + wk[1] * fy + wk[2] * fz
-            gy = wk[3] * fx + wk[4] * fy + wk[5] * fz
-            gz = wk[6] * fx + wk[7] * fy + wk[8] * fz
-            hx = wk[0] * nx + wk[1] * ny + wk[2] * nz + py * gz - pz * gy
-            hy = wk[3] * nx + wk[4] * ny + wk[5] * nz + pz * gx - px * gz
-            hz = wk[6] * nx + wk[7] * ny + wk[8] * nz + px * gy - py * gx
+            r00 = work[o, t]
+            r01 = work[o + 1, t]
+            r02 = work[o + 2, t]
+            r10 = work[o + 3, t]
+            r11 = work[o + 4, t]
+            r12 = work[o + 5, t]
+            r20 = work[o + 6, t]
+            r21 = work[o + 7, t]
+            r22 = work[o + 8, t]
+            gx = r00 * fx + r01 * fy + r02 * fz
+            gy = r10 * fx + r11 * fy + r12 * fz
+            gz = r20 * fx + r21 * fy + r22 * fz
+            work[9, t] = gx
+            work[10, t] = gy
+            work[11, t] = gz
+            work[12, t] = r00 * nx + r01 * ny + r02 * nz + py * gz - pz * gy
+            work[13, t] = r10 * nx + r11 * ny + r12 * nz + pz * gx - px * gz
+            work[14, t] = r20 * nx + r21 * ny + r22 * nz + px * gy - py * gx
 
 
 @_jit
@@ -285,115 +326,109 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
     n_t = q.shape[0]
     n = table.shape[0]
     m = points.shape[0]
-    # Per joint, in the world frame: rotation (9), origin (3), angular velocity (3),
-    # origin velocity (3). rc holds the parent -> joint rotation.
-    work = np.empty((n, 18))
-    rc = np.empty(9)
+    # Rows 0-8: the rotation of the current joint from its parent; then 18 rows for the
+    # universe and for every joint, in the world frame: rotation (9), origin (3), angular
+    # velocity (3), origin velocity (3).
+    work = np.empty((9 + 18 * (n + 1), n_t))
     for t in range(n_t):
-        # Parent (universe) state.
-        r00 = 1.0
-        r01 = 0.0
-        r02 = 0.0
-        r10 = 0.0
-        r11 = 1.0
-        r12 = 0.0
-        r20 = 0.0
-        r21 = 0.0
-        r22 = 1.0
-        ox = 0.0
-        oy = 0.0
-        oz = 0.0
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        vx = 0.0
-        vy = 0.0
-        vz = 0.0
-        for i in range(n):
-            row = table[i]
-            wk = work[i]
-            qi = q[t, i]
-            _joint_rotation(row, math.cos(qi), math.sin(qi), rc)
+        for k in range(9, 27):
+            work[k, t] = 0.0
+        work[9, t] = 1.0
+        work[13, t] = 1.0
+        work[17, t] = 1.0
+    for i in range(n):
+        _joint_rotations(table, i, q, work, 0)
+        b = 9 + 18 * i  # the parent's rows
+        o = b + 18  # this joint's rows
+        px = table[i, C_P]
+        py = table[i, C_P + 1]
+        pz = table[i, C_P + 2]
+        ex = table[i, C_AXIS]
+        ey = table[i, C_AXIS + 1]
+        ez = table[i, C_AXIS + 2]
+        for t in range(n_t):
+            r00 = work[b, t]
+            r01 = work[b + 1, t]
+            r02 = work[b + 2, t]
+            r10 = work[b + 3, t]
+            r11 = work[b + 4, t]
+            r12 = work[b + 5, t]
+            r20 = work[b + 6, t]
+            r21 = work[b + 7, t]
+            r22 = work[b + 8, t]
+            wx = work[b + 12, t]
+            wy = work[b + 13, t]
+            wz = work[b + 14, t]
             # Lever from the parent origin to this origin, in world axes.
-            px = row[C_P]
-            py = row[C_P + 1]
-            pz = row[C_P + 2]
             lx = r00 * px + r01 * py + r02 * pz
             ly = r10 * px + r11 * py + r12 * pz
             lz = r20 * px + r21 * py + r22 * pz
-            vx += wy * lz - wz * ly
-            vy += wz * lx - wx * lz
-            vz += wx * ly - wy * lx
-            ox += lx
-            oy += ly
-            oz += lz
-            n00 = r00 * rc[0] + r01 * rc[3] + r02 * rc[6]
-            n01 = r00 * rc[1] + r01 * rc[4] + r02 * rc[7]
-            n02 = r00 * rc[2] + r01 * rc[5] + r02 * rc[8]
-            n10 = r10 * rc[0] + r11 * rc[3] + r12 * rc[6]
-            n11 = r10 * rc[1] + r11 * rc[4] + r12 * rc[7]
-            n12 = r10 * rc[2] + r11 * rc[5] + r12 * rc[8]
-            n20 = r20 * rc[0] + r21 * rc[3] + r22 * rc[6]
-            n21 = r20 * rc[1] + r21 * rc[4] + r22 * rc[7]
-            n22 = r20 * rc[2] + r21 * rc[5] + r22 * rc[8]
-            r00 = n00
-            r01 = n01
-            r02 = n02
-            r10 = n10
-            r11 = n11
-            r12 = n12
-            r20 = n20
-            r21 = n21
-            r22 = n22
-            ex = row[C_AXIS]
-            ey = row[C_AXIS + 1]
-            ez = row[C_AXIS + 2]
+            work[o + 9, t] = work[b + 9, t] + lx
+            work[o + 10, t] = work[b + 10, t] + ly
+            work[o + 11, t] = work[b + 11, t] + lz
+            work[o + 15, t] = work[b + 15, t] + wy * lz - wz * ly
+            work[o + 16, t] = work[b + 16, t] + wz * lx - wx * lz
+            work[o + 17, t] = work[b + 17, t] + wx * ly - wy * lx
+            c0 = work[0, t]
+            c1 = work[1, t]
+            c2 = work[2, t]
+            c3 = work[3, t]
+            c4 = work[4, t]
+            c5 = work[5, t]
+            c6 = work[6, t]
+            c7 = work[7, t]
+            c8 = work[8, t]
+            n00 = r00 * c0 + r01 * c3 + r02 * c6
+            n01 = r00 * c1 + r01 * c4 + r02 * c7
+            n02 = r00 * c2 + r01 * c5 + r02 * c8
+            n10 = r10 * c0 + r11 * c3 + r12 * c6
+            n11 = r10 * c1 + r11 * c4 + r12 * c7
+            n12 = r10 * c2 + r11 * c5 + r12 * c8
+            n20 = r20 * c0 + r21 * c3 + r22 * c6
+            n21 = r20 * c1 + r21 * c4 + r22 * c7
+            n22 = r20 * c2 + r21 * c5 + r22 * c8
+            work[o, t] = n00
+            work[o + 1, t] = n01
+            work[o + 2, t] = n02
+            work[o + 3, t] = n10
+            work[o + 4, t] = n11
+            work[o + 5, t] = n12
+            work[o + 6, t] = n20
+            work[o + 7, t] = n21
+            work[o + 8, t] = n22
             sv = qd[t, i]
-            wx += (r00 * ex + r01 * ey + r02 * ez) * sv
-            wy += (r10 * ex + r11 * ey + r12 * ez) * sv
-            wz += (r20 * ex + r21 * ey + r22 * ez) * sv
-            wk[0] = r00
-            wk[1] = r01
-            wk[2] = r02
-            wk[3] = r10
-            wk[4] = r11
-            wk[5] = r12
-            wk[6] = r20
-            wk[7] = r21
-            wk[8] = r22
-            wk[9] = ox
-            wk[10] = oy
-            wk[11] = oz
-            wk[12] = wx
-            wk[13] = wy
-            wk[14] = wz
-            wk[15] = vx
-            wk[16] = vy
-            wk[17] = vz
-        for k in range(m):
-            j = int(points[k, 0])
-            bx = points[k, 1]
-            by = points[k, 2]
-            bz = points[k, 3]
-            if j < 0:
-                # Fixed to the universe (the world frame): the offset is the position.
+            work[o + 12, t] = wx + (n00 * ex + n01 * ey + n02 * ez) * sv
+            work[o + 13, t] = wy + (n10 * ex + n11 * ey + n12 * ez) * sv
+            work[o + 14, t] = wz + (n20 * ex + n21 * ey + n22 * ez) * sv
+    for k in range(m):
+        j = int(points[k, 0])
+        bx = points[k, 1]
+        by = points[k, 2]
+        bz = points[k, 3]
+        if j < 0:
+            # Fixed to the universe (the world frame): the offset is the position.
+            for t in range(n_t):
                 pos_out[t, k, 0] = bx
                 pos_out[t, k, 1] = by
                 pos_out[t, k, 2] = bz
                 vel_out[t, k, 0] = 0.0
                 vel_out[t, k, 1] = 0.0
                 vel_out[t, k, 2] = 0.0
-                continue
-            wk = work[j]
-            lx = wk[0] * bx + wk[1] * by + wk[2] * bz
-            ly = wk[3] * bx + wk[4] * by + wk[5] * bz
-            lz = wk[6] * bx + wk[7] * by + wk[8] * bz
-            pos_out[t, k, 0] = wk[9] + lx
-            pos_out[t, k, 1] = wk[10] + ly
-            pos_out[t, k, 2] = wk[11] + lz
-            vel_out[t, k, 0] = wk[15] + wk[13] * lz - wk[14] * ly
-            vel_out[t, k, 1] = wk[16] + wk[14] * lx - wk[12] * lz
-            vel_out[t, k, 2] = wk[17] + wk[12] * ly - wk[13] * lx
+            continue
+        o = 9 + 18 * (j + 1)
+        for t in range(n_t):
+            lx = work[o, t] * bx + work[o + 1, t] * by + work[o + 2, t] * bz
+            ly = work[o + 3, t] * bx + work[o + 4, t] * by + work[o + 5, t] * bz
+            lz = work[o + 6, t] * bx + work[o + 7, t] * by + work[o + 8, t] * bz
+            wx = work[o + 12, t]
+            wy = work[o + 13, t]
+            wz = work[o + 14, t]
+            pos_out[t, k, 0] = work[o + 9, t] + lx
+            pos_out[t, k, 1] = work[o + 10, t] + ly
+            pos_out[t, k, 2] = work[o + 11, t] + lz
+            vel_out[t, k, 0] = work[o + 15, t] + wy * lz - wz * ly
+            vel_out[t, k, 1] = work[o + 16, t] + wz * lx - wx * lz
+            vel_out[t, k, 2] = work[o + 17, t] + wx * ly - wy * lx
 
 
 def warmup() -> None:

@@ -70,6 +70,7 @@ class Plant:
         h = dt / self.substeps
         model = self.robot.pin_model
         for _ in range(self.substeps):
-            self.qdd = pin.aba(model, self._data, self.q, self.qd, tau - _friction(self.robot, self.qd, self.smoothing)).copy()
+            tau_net = tau - _friction(self.robot, self.qd, self.smoothing)
+            self.qdd = pin.aba(model, self._data, self.q, self.qd, tau_net).copy()
             self.qd = self.qd + h * self.qdd
             self.q = self.q + h * self.qd

@@ -115,7 +115,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     ctrl = ComputedTorqueController(robot, options.gains)
     data = robot.create_data()
     r_v = robot.ssl_radii
-    nq, ns = robot.nq, robot.n_ssl
+    ns = robot.n_ssl
 
     rec = options.record
     cols: dict[str, list] = {k: [] for k in (

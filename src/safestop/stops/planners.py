@@ -10,12 +10,22 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
-
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.stops.base import StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.path_consistent import PathConsistentStopProblem
 from safestop.stops.quintic import QuinticStopProblem
+
+
+def default_chain(robot):
+    """The compiled chain of ``robot`` when Numba is available (else None: Pinocchio loops)."""
+    from safestop.robot import kernels
+
+    if not getattr(kernels, "NUMBA_AVAILABLE", False) or robot.friction.kind == "sigmoid":
+        return None
+    from safestop.robot.chain import SerialChain
+
+    return SerialChain.from_robot(robot)
 
 
 class StopPlanner(ABC):
@@ -48,15 +58,16 @@ class QuinticPlanner(StopPlanner):
 
     def __init__(self, pd: PathDynamics, constraints: ConstraintSet, chain=None) -> None:
         super().__init__(pd, constraints)
+        if chain is None:
+            chain = default_chain(pd.robot)
         self.chain = chain
         self._data = pd.robot.create_data()
 
     def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
-        path = self.pd.path
-        dq = path.dq(gamma)
+        q, dq, ddq = self.pd.path.state(gamma)
         qd = dq * gamma_dot
-        qdd = dq * gamma_ddot + path.ddq(gamma) * gamma_dot * gamma_dot
-        return QuinticStopProblem(self.pd.robot, self.constraints, t_start, path.q(gamma), qd, qdd,
+        qdd = dq * gamma_ddot + ddq * gamma_dot * gamma_dot
+        return QuinticStopProblem(self.pd.robot, self.constraints, t_start, q, qd, qdd,
                                   gamma, chain=self.chain, data=self._data)
 
 

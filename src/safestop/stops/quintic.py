@@ -19,6 +19,7 @@ import numpy as np
 from safestop.robot.dynamics import rnea_many
 from safestop.robot.kinematics import end_cap_speed, frame_points_and_velocities
 from safestop.robot.model import RobotModel
+from safestop.stops import _quintic_kernel
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
 
@@ -52,8 +53,10 @@ class QuinticStop(Stop):
     approach = "quintic"
 
     def __init__(self, robot: RobotModel, t_start: float, q0: np.ndarray, qd0: np.ndarray,
-                 qdd0: np.ndarray, t_s: float, gamma_at_start: float, *, n_distance: int = 41) -> None:
+                 qdd0: np.ndarray, t_s: float, gamma_at_start: float, *, n_distance: int = 41,
+                 chain=None) -> None:
         self.robot = robot
+        self.chain = chain
         self.t_start = float(t_start)
         self.t_s = float(t_s)
         self.q0, self.qd0, self.qdd0 = q0, qd0, qdd0
@@ -79,11 +82,16 @@ class QuinticStop(Stop):
     def stopping_distance(self) -> np.ndarray:
         t = self.t_start + np.linspace(0.0, self.t_s, self.n_distance)
         q, qd, _ = self.joint_state(t)
-        speeds = np.empty((t.size, self.robot.n_ssl))
-        data = self.robot.create_data()
-        for k in range(t.size):
-            pos, vel = frame_points_and_velocities(self.robot, data, q[k], qd[k])
-            speeds[k] = end_cap_speed(self.robot, pos, vel)
+        if self.chain is not None:
+            # One compiled call for all instants (same point frames, same order).
+            pos, vel = self.chain.point_kinematics(q, qd)
+            speeds = end_cap_speed(self.robot, pos, vel)
+        else:
+            speeds = np.empty((t.size, self.robot.n_ssl))
+            data = self.robot.create_data()
+            for k in range(t.size):
+                pos, vel = frame_points_and_velocities(self.robot, data, q[k], qd[k])
+                speeds[k] = end_cap_speed(self.robot, pos, vel)
         return simpson(speeds, self.t_s)
 
     @property
@@ -122,7 +130,97 @@ class QuinticStopProblem(StopProblem):
         self._u = np.linspace(0.0, 1.0, constraints.n_instants)
 
     def stop(self, t_s: float) -> QuinticStop:
-        return QuinticStop(self.robot, self.t_start, self.q0, self.qd0, self.qdd0, t_s, self.gamma_at_start)
+        return QuinticStop(self.robot, self.t_start, self.q0, self.qd0, self.qdd0, t_s, self.gamma_at_start,
+                           chain=self.chain)
+
+    def violation_many(self, ts: np.ndarray) -> np.ndarray:
+        """max ratio - 1 for every stop time in ``ts`` (B,), with one batched dynamics call."""
+        ts = np.asarray(ts, dtype=float)
+        if _quintic_kernel.sample_states is not None:
+            q, qd, qdd, sign = _quintic_kernel.sample_states(self.q0, self.qd0, self.qdd0, ts, self._u)
+        else:
+            q, qd, qdd, sign = self._sample(ts)
+        if self.chain is not None:
+            torque = self.chain.rnea(q, qd, qdd, sign)
+        else:
+            torque = rnea_many(self.robot, self._data, q, qd, qdd, coulomb_sign=sign)
+        r = np.abs(torque) / self.constraints.tau_max
+        if self.constraints.acceleration is not None:
+            r = np.maximum(r, np.abs(qdd) / self.constraints.qdd_max)
+        return r.reshape(ts.size, -1).max(axis=1) - 1.0
+
+    def _sample(self, ts: np.ndarray):
+        """NumPy reference of the compiled sampler: states at the instants of every t_s."""
+        tau = (self._u[None, :] * ts[:, None]).reshape(-1, 1)  # (B*n_inst, 1)
+        T = np.repeat(ts, self._u.size)[:, None]
+        v0, a0 = self.qd0, self.qdd0
+        c3 = -6.0 * v0 / T**2 - 1.5 * a0 / T
+        c4 = 8.0 * v0 / T**3 + 1.5 * a0 / T**2
+        c5 = -3.0 * v0 / T**4 - 0.5 * a0 / T**3
+        q = self.q0 + tau * (v0 + tau * (a0 / 2 + tau * (c3 + tau * (c4 + tau * c5))))
+        qd = v0 + tau * (a0 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+        qdd = a0 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
+        sign = np.sign(qd)
+        last = np.arange(1, ts.size + 1) * self._u.size - 1
+        jerk = 6 * c3[last] + 24 * c4[last] * T[last] + 60 * c5[last] * T[last] ** 2
+        snap = 24 * c4[last] + 120 * c5[last] * T[last]
+        fs = np.sign(jerk)
+        fs = np.where(fs == 0, -np.sign(snap), fs)
+        sign[last] = np.where(fs == 0, np.sign(c5[last]), fs)
+        return q, qd, qdd, sign
+
+    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+        """The grid scan and bisection of the base class, batched.
+
+        Each feasibility test here needs the full inverse dynamics at every instant, so the
+        grid is scanned in chunks with one batched call each, and the bracket is refined
+        with regula falsi (Illinois variant) safeguarded by bisection: the violation is
+        continuous in t_s, so this needs far fewer tests than bisection alone.
+        """
+        evals = 0
+        chunk = 3
+        # A coarser scan than the base class (every 4th point of the solver's grid): the
+        # refinement below is cheap, the scan is not.
+        grid = np.unique(np.concatenate([grid[::4], grid[-1:]]))
+        prev_t, prev_v = None, None
+        for i0 in range(0, grid.size, chunk):
+            ts = grid[i0:i0 + chunk]
+            v = self.violation_many(ts)
+            evals += ts.size
+            ok = np.flatnonzero(v <= 0.0)
+            if ok.size:
+                k = int(ok[0])
+                if i0 + k == 0:
+                    return float(ts[0]), True, evals
+                if k > 0:
+                    lo, vlo = float(ts[k - 1]), float(v[k - 1])
+                else:
+                    lo, vlo = prev_t, prev_v
+                hi, vhi = float(ts[k]), float(v[k])
+                side = 0
+                while hi - lo > tol:
+                    # Illinois step, kept inside the middle 80 % of the bracket.
+                    t = hi - vhi * (hi - lo) / (vhi - vlo) if vhi != vlo else 0.5 * (lo + hi)
+                    w = hi - lo
+                    t = min(max(t, lo + 0.1 * w), hi - 0.1 * w) if w > 4 * tol else 0.5 * (lo + hi)
+                    vt = float(self.violation_many(np.array([t]))[0])
+                    evals += 1
+                    if vt <= 0.0:
+                        hi, vhi = t, vt
+                        if side == 1:
+                            vlo *= 0.5
+                        side = 1
+                    else:
+                        lo, vlo = t, vt
+                        if side == -1:
+                            vhi *= 0.5
+                        side = -1
+                return hi, True, evals
+            prev_t, prev_v = float(ts[-1]), float(v[-1])
+        return float(grid[-1]), False, evals
+
+    def violation(self, t_s: float) -> float:
+        return float(self.violation_many(np.array([float(t_s)]))[0])
 
     def ratios(self, t_s: float) -> np.ndarray:
         st = self.stop(t_s)

@@ -252,8 +252,7 @@ class Supervisor:
         if q_measured is not None and np.all(np.isfinite(q_measured)):
             pts = frame_points(self.robot, self._data, q_measured)
         else:
-            pts = self.path.q(gamma)
-            pts = frame_points(self.robot, self._data, pts)
+            pts = frame_points(self.robot, self._data, self.path.state(gamma)[0])
         return ssl_segments(self.robot, pts)
 
     def _check(self, t: float, law: TimingLaw, human: HumanObservation | None,
@@ -306,8 +305,8 @@ class Supervisor:
             n = self.robot.nq
             return Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), self._rest_gamma)
         g, gd, gdd = self.law.state(t)
-        dq = self.path.dq(g)
-        return Command(self.path.q(g), dq * gd, dq * gdd + self.path.ddq(g) * gd * gd, g)
+        q, dq, ddq = self.path.state(g)
+        return Command(q, dq * gd, dq * gdd + ddq * (gd * gd), g)
 
     def _diagnostics(self, t: float, checked: bool) -> Diagnostics:
         c = self._last

@@ -1,0 +1,34 @@
+"""Shared fixtures: the Panda, a seeded trajectory and its path tables (built once)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.paths.random_trajectory import RandomTrajectoryGenerator
+from safestop.robot.panda import PANDA_READY, build_panda
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="session")
+def panda():
+    return build_panda()
+
+
+@pytest.fixture(scope="session")
+def reference_values():
+    return json.loads((DATA / "panda_reference_values.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def sample(panda):
+    return RandomTrajectoryGenerator(panda, PANDA_READY).sample(1)
+
+
+@pytest.fixture(scope="session")
+def path_dynamics(panda, sample):
+    return PathDynamics(panda, sample.path, nodes_per_segment=1000)

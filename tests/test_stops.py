@@ -1,0 +1,205 @@
+"""Stops of both approaches, the stop-time problem and its solvers, and verification."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safestop.stops import (
+    ExactSolver,
+    PathConsistentStopProblem,
+    QuinticStopProblem,
+    SolverSettings,
+    SQPSolver,
+    constraint_set,
+    make_planner,
+    verify_stop,
+)
+from safestop.stops._pc_kernel import KERNEL
+
+
+def _problem(pd, cs, gamma, gd=0.1, gdd=0.0, **kw):
+    return PathConsistentStopProblem(pd, cs, 0.0, gamma, gd, gdd, **kw)
+
+
+def _quintic(pd, cs, gamma, gd=0.1, gdd=0.0):
+    return make_planner("quintic", pd, cs).problem(0.0, gamma, gd, gdd)
+
+
+@pytest.fixture(scope="module", params=["paper", "franka"])
+def constraints(request, panda):
+    return constraint_set(request.param, panda)
+
+
+def test_table_torques_match_exact_rnea_along_the_path(panda, sample, path_dynamics):
+    from safestop.robot import rnea
+
+    d = panda.create_data()
+    rng = np.random.default_rng(0)
+    g, gd, gdd = rng.uniform(0, 1, 50), rng.uniform(0, 0.3, 50), rng.normal(size=50)
+    tau = path_dynamics.torque(g, gd, gdd)
+    p = sample.path
+    exact = np.array([rnea(panda, d, p.q(x), p.dq(x) * y, p.dq(x) * z + p.ddq(x) * y * y)
+                      for x, y, z in zip(g, gd, gdd)])
+    # Linear interpolation on 1000 intervals per segment: error O(h^2), ~1e-5 relative.
+    np.testing.assert_allclose(tau, exact, rtol=2e-5, atol=5e-4)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@settings(max_examples=200, deadline=None)
+@given(gamma=st.floats(0.0, 1.0), gd=st.floats(0.0, 0.3), gdd=st.floats(-0.5, 0.5), t_s=st.floats(0.01, 2.0))
+def test_compiled_kernel_equals_numpy_reference(path_dynamics, panda, gamma, gd, gdd, t_s):
+    for name in ("paper", "franka"):
+        cs = constraint_set(name, panda)
+        a = _problem(path_dynamics, cs, gamma, gd, gdd).violation(t_s)
+        b = _problem(path_dynamics, cs, gamma, gd, gdd, use_kernel=False).violation(t_s)
+        assert a == pytest.approx(b, abs=1e-11)
+
+
+@pytest.mark.parametrize("gamma", [0.05, 0.13, 0.3, 0.52, 0.77, 0.91])
+def test_exact_solver_returns_the_smallest_feasible_stop_time(path_dynamics, constraints, gamma):
+    solver = ExactSolver()
+    for make in (_problem, _quintic):
+        p = make(path_dynamics, constraints, gamma)
+        res = solver.solve(p, 2.0)
+        assert res.feasible and not res.flagged
+        assert p.violation(res.t_s) <= 0.0
+        if res.t_s > solver.settings.t_min + 1e-12:
+            assert p.violation(res.t_s - 1e-4) > 0.0
+        # Nothing feasible below it on a fine scan either.
+        for t in np.linspace(solver.settings.t_min, res.t_s - 1e-4, 40):
+            if t >= solver.settings.t_min and res.t_s - 1e-4 > solver.settings.t_min:
+                assert p.violation(t) > 0.0
+
+
+def test_w1_term_is_applied_exactly_when_it_dominates(path_dynamics, panda):
+    cs = constraint_set("franka", panda)
+    p = _problem(path_dynamics, cs, 0.3)
+    t_min = ExactSolver().solve(p, 2.0).t_s
+    heavy = ExactSolver(SolverSettings(w0=1.0, w1=2.0))
+    # w1 > w0: staying at a feasible t_prev beats moving down to t_min.
+    assert heavy.solve(p, t_min + 0.3).t_s == pytest.approx(t_min + 0.3)
+    assert heavy.solve(p, t_min * 0.5).t_s == pytest.approx(t_min)
+
+
+def test_sqp_baseline_never_returns_an_infeasible_stop_silently(path_dynamics, constraints):
+    sqp = SQPSolver()
+    rng = np.random.default_rng(1)
+    for _ in range(15):
+        p = _problem(path_dynamics, constraints, rng.uniform(0, 1), rng.uniform(0.0, 0.2))
+        res = sqp.solve(p, rng.uniform(0.01, 2.0))
+        truly = p.violation(res.t_s) <= 0.0
+        assert res.feasible == truly
+        assert res.flagged or truly
+        if not truly:
+            assert res.flagged
+
+
+def test_infeasible_start_is_flagged_and_uses_the_upper_bound(path_dynamics, panda):
+    # A state whose initial torque already breaks the limits cannot be stopped feasibly.
+    cs = constraint_set("paper", panda)
+    p = _problem(path_dynamics, cs, 0.3, 0.1, 500.0)
+    res = ExactSolver().solve(p, 2.0)
+    assert res.flagged and res.t_s == 2.0
+
+
+def test_solver_bounds_in_the_wrong_order_are_rejected():
+    with pytest.raises(ValueError, match=r"t_min = 2.0 must be below t_max = 0.5"):
+        SolverSettings(t_min=2.0, t_max=0.5)
+
+
+def test_path_consistent_stop_stays_exactly_on_the_path(panda, sample, path_dynamics):
+    cs = constraint_set("paper", panda)
+    p = _problem(path_dynamics, cs, 0.3)
+    stop = p.stop(ExactSolver().solve(p, 2.0).t_s)
+    t = np.linspace(stop.t_start, stop.t_end, 200)
+    q, qd, _ = stop.joint_state(t)
+    g, _, _ = stop.law.evaluate(t)
+    np.testing.assert_allclose(q, sample.path.q(g), atol=1e-14)
+    np.testing.assert_allclose(qd[-1], 0.0, atol=1e-12)
+
+
+def test_quintic_stop_leaves_the_path_and_returns_to_its_start(panda, sample, path_dynamics):
+    cs = constraint_set("paper", panda)
+    p = _quintic(path_dynamics, cs, 0.3)
+    stop = p.stop(ExactSolver().solve(p, 2.0).t_s)
+    v = verify_stop(panda, stop, cs, sample.path)
+    assert v.path_deviation_joint > 1e-4  # measured: it leaves the path
+    np.testing.assert_allclose(stop.joint_state(np.array([stop.t_end]))[0][0], sample.path.q(0.3), atol=1e-12)
+    assert v.final_speed < 1e-9
+
+
+def test_verification_of_optimal_stops_finds_them_feasible_and_continuous(panda, sample, path_dynamics,
+                                                                          constraints):
+    for make in (_problem, _quintic):
+        p = make(path_dynamics, constraints, 0.42)
+        res = ExactSolver().solve(p, 2.0)
+        stop = p.stop(res.t_s)
+        q0, dq0, ddq0 = sample.path.state(0.42)
+        start = (q0, dq0 * 0.1, ddq0 * 0.01)
+        v = verify_stop(panda, stop, constraints, sample.path, start)
+        # Dense exact check: within the 20-instant optimum plus the interpolation tolerance.
+        assert v.worst_torque_ratio <= 1.0 + 5e-3
+        assert v.start_jump < 1e-12
+        assert v.final_speed < 1e-9
+        if make is _problem:
+            assert v.path_deviation_joint < 1e-3 and v.path_deviation_tcp < 1e-3
+
+
+def test_path_consistent_stops_are_shorter_than_quintic_ones(path_dynamics, constraints):
+    solver = ExactSolver()
+    for gamma in (0.1, 0.3, 0.5, 0.7):
+        t1 = solver.solve(_problem(path_dynamics, constraints, gamma), 2.0).t_s
+        t2 = solver.solve(_quintic(path_dynamics, constraints, gamma), 2.0).t_s
+        assert t1 <= t2
+
+
+def test_stopping_distance_of_path_stop_matches_dense_integration(panda, path_dynamics):
+    from safestop.robot import end_cap_speed, frame_points_and_velocities
+
+    cs = constraint_set("franka", panda)
+    p = _problem(path_dynamics, cs, 0.3)
+    stop = p.stop(ExactSolver().solve(p, 2.0).t_s)
+    t = np.linspace(stop.t_start, stop.t_end, 2001)
+    q, qd, _ = stop.joint_state(t)
+    d = panda.create_data()
+    v = np.array([end_cap_speed(panda, *frame_points_and_velocities(panda, d, a, b)) for a, b in zip(q, qd)])
+    dense = np.trapezoid(v, t, axis=0)
+    np.testing.assert_allclose(stop.stopping_distance(), dense, rtol=1e-3, atol=1e-6)
+
+
+def test_quintic_problem_rejects_nothing_silently(panda, path_dynamics):
+    cs = constraint_set("paper", panda)
+    p = QuinticStopProblem(panda, cs, 0.0, np.zeros(7), np.zeros(7), np.zeros(7), 0.0)
+    # At rest the stop is trivially feasible at the lower bound.
+    assert ExactSolver().solve(p, 2.0).t_s == pytest.approx(0.01)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+def test_compiled_quintic_sampler_equals_numpy_reference(panda, path_dynamics):
+    from safestop.stops import _quintic_kernel
+
+    cs = constraint_set("franka", panda)
+    p = _quintic(path_dynamics, cs, 0.37, 0.12, 0.05)
+    ts = np.array([0.02, 0.1, 0.5, 1.7])
+    for a, b in zip(_quintic_kernel.sample_states(p.q0, p.qd0, p.qdd0, ts, p._u), p._sample(ts)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    single = np.array([p.ratios(t).max() - 1 for t in ts])
+    np.testing.assert_allclose(p.violation_many(ts), single, atol=1e-9)
+
+
+def test_batched_path_tables_equal_pinocchio_tables(panda, sample):
+    from safestop.paths.path_dynamics import PathDynamics
+    from safestop.stops.planners import default_chain
+
+    chain = default_chain(panda)
+    if chain is None:
+        pytest.skip("numba not installed")
+    a = PathDynamics(panda, sample.path, nodes_per_segment=50, chain=chain)
+    b = PathDynamics(panda, sample.path, nodes_per_segment=50)
+    b._tabulate(panda)
+    b.W = np.concatenate([np.zeros((1, 4)), np.cumsum(0.5 * (b.cap_speed[1:] + b.cap_speed[:-1]) * b.h, 0)])
+    for name in ("a", "b", "c", "cap_speed", "W"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=1e-10, err_msg=name)

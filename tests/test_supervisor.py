@@ -1,0 +1,95 @@
+"""The online supervisor: states, the reaction time, fail-safe behaviour."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safestop.stops import ExactSolver, constraint_set, make_planner
+from safestop.supervisor import HumanObservation, State, Supervisor, SupervisorSettings
+
+
+def _far_person(t):
+    a = np.array([[5.0, 5.0, 0.95]])
+    return HumanObservation(a, a + [0, 0, 0.5], np.array([0.2]), t)
+
+
+def _near_person(t):
+    a = np.array([[0.3, 0.0, 0.9]])
+    return HumanObservation(a, a + [0, 0, 0.6], np.array([0.2]), t)
+
+
+@pytest.fixture()
+def supervisor(panda, path_dynamics):
+    cs = constraint_set("paper", panda)
+    return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                      SupervisorSettings())
+
+
+def _run(sup, human, t0, t1, dt=1e-3):
+    outs = []
+    for k in range(int(round(t0 / dt)), int(round(t1 / dt))):
+        outs.append(sup.update(k * dt, human(k * dt)))
+    return outs
+
+
+def test_far_person_lets_the_robot_follow_its_nominal_law(supervisor, sample):
+    outs = _run(supervisor, _far_person, 0.0, 0.5)
+    assert all(o.diagnostics.state is State.MOVING for o in outs)
+    np.testing.assert_allclose(outs[-1].command.q, sample.path.q(0.499 / 10.0), atol=1e-12)
+    assert np.all(np.isfinite(outs[-1].diagnostics.r_sz))
+
+
+def test_stop_starts_exactly_reaction_time_after_detection(supervisor):
+    _run(supervisor, _far_person, 0.0, 1.2)
+    outs = _run(supervisor, _near_person, 1.2, 1.4)
+    states = [o.diagnostics.state for o in outs]
+    k_detect = states.index(State.REACTING)
+    k_stop = states.index(State.STOPPING)
+    assert (k_stop - k_detect) * 1e-3 == pytest.approx(0.005)
+    assert supervisor.stop.t_start == pytest.approx(outs[k_detect].diagnostics.t + 0.005)
+    assert "danger" in outs[k_detect].diagnostics.reason
+
+
+def test_robot_rests_after_its_stop_and_resumes_when_clear(supervisor):
+    _run(supervisor, _far_person, 0.0, 1.2)
+    outs = _run(supervisor, _near_person, 1.2, 2.5)
+    assert outs[-1].diagnostics.state is State.STOPPED
+    np.testing.assert_allclose(outs[-1].command.qd, 0.0)
+    rest = outs[-1].command.q
+    outs = _run(supervisor, _far_person, 2.5, 2.6)
+    assert outs[0].diagnostics.state is State.RESUMING
+    np.testing.assert_allclose(outs[0].command.q, rest, atol=1e-12)
+    # Resuming is smooth: the speed ramps from zero.
+    assert np.linalg.norm(outs[1].command.qd) < 1e-3
+
+
+@pytest.mark.parametrize(
+    ("fault", "reason"),
+    [
+        (lambda t: None, "missing"),
+        (lambda t: HumanObservation(np.full((1, 3), np.nan), np.zeros((1, 3)), np.ones(1), t), "not finite"),
+        (lambda t: HumanObservation(np.full((1, 3), np.inf), np.zeros((1, 3)), np.ones(1), t), "not finite"),
+        (lambda t: HumanObservation(np.full((1, 3), 5.0), np.full((1, 3), 5.0), np.ones(1), t - 0.05), "stale"),
+        (lambda t: HumanObservation(np.zeros((2, 2)), np.zeros((2, 2)), np.ones(2), t), "malformed"),
+        (lambda t: HumanObservation(np.full((1, 3), 5.0), np.full((1, 3), 5.0), -np.ones(1), t), "negative"),
+    ],
+)
+def test_bad_human_data_stops_the_robot_and_records_why(supervisor, fault, reason):
+    _run(supervisor, _far_person, 0.0, 1.0)
+    outs = _run(supervisor, fault, 1.0, 1.8)
+    states = [o.diagnostics.state for o in outs]
+    assert states[0] is State.REACTING
+    assert State.STOPPED in states
+    assert reason in outs[0].diagnostics.reason
+    # While the data stays bad the robot does not resume.
+    assert states[-1] is State.STOPPED
+    assert np.all(np.isfinite(outs[-1].command.q))
+
+
+def test_stale_threshold_is_configurable(panda, path_dynamics):
+    cs = constraint_set("paper", panda)
+    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                     SupervisorSettings(max_data_age=0.1))
+    outs = _run(sup, lambda t: _far_person(t - 0.05), 0.5, 0.6)
+    assert all(o.diagnostics.state is State.MOVING for o in outs)
