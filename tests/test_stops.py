@@ -121,14 +121,38 @@ def test_path_consistent_stop_stays_exactly_on_the_path(panda, sample, path_dyna
     np.testing.assert_allclose(qd[-1], 0.0, atol=1e-12)
 
 
-def test_quintic_stop_leaves_the_path_and_returns_to_its_start(panda, sample, path_dynamics):
+def test_quintic_stop_returns_to_its_start_after_overshooting(panda, sample, path_dynamics):
     cs = constraint_set("paper", panda)
     p = _quintic(path_dynamics, cs, 0.3)
     stop = p.stop(ExactSolver().solve(p, 2.0).t_s)
     v = verify_stop(panda, stop, cs, sample.path)
-    assert v.path_deviation_joint > 1e-4  # measured: it leaves the path
-    np.testing.assert_allclose(stop.joint_state(np.array([stop.t_end]))[0][0], sample.path.q(0.3), atol=1e-12)
+    q, _, _ = stop.joint_state(np.linspace(stop.t_start, stop.t_end, 101))
+    np.testing.assert_allclose(q[-1], sample.path.q(0.3), atol=1e-12)
+    assert np.max(np.abs(q - q[0])) > 1e-4  # it goes forward, then comes back
     assert v.final_speed < 1e-9
+    # The study's path is a polyline in joint space, and the quintic's initial velocity and
+    # acceleration are both along the segment: it stays on the line while it overshoots.
+    assert v.path_deviation_joint < 1e-9
+
+
+def test_on_a_curved_path_the_quintic_stop_leaves_it_and_the_cubic_does_not(panda, sample):
+    from safestop.paths import SplinePath
+    from safestop.paths.path_dynamics import PathDynamics
+    from safestop.robot.panda import PANDA_READY
+
+    path = SplinePath(0.5 * sample.path.waypoints + 0.5 * PANDA_READY)
+    pd = PathDynamics(panda, path, nodes_per_segment=400)
+    cs = constraint_set("franka", panda)
+    dev = {}
+    for approach in ("path_consistent", "quintic"):
+        p = make_planner(approach, pd, cs).problem(0.0, 0.5, 0.1, 0.0)
+        stop = p.stop(ExactSolver().solve(p, 2.0).t_s)
+        dev[approach] = verify_stop(panda, stop, cs, path)
+    assert dev["path_consistent"].path_deviation_joint < 1e-6
+    # Measured: ~9e-5 rad in joint space, ~2e-5 m at the TCP for this 0.2 s stop.
+    assert dev["quintic"].path_deviation_joint > 3e-5
+    assert dev["quintic"].path_deviation_joint > 100 * dev["path_consistent"].path_deviation_joint
+    assert dev["quintic"].path_deviation_tcp > 3e-6
 
 
 def test_verification_of_optimal_stops_finds_them_feasible_and_continuous(panda, sample, path_dynamics,

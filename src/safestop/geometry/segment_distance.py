@@ -16,13 +16,18 @@ three changes make it robust in floating point:
   as parallel (a relative test, so it does not depend on units); any ``s`` is then
   optimal and ``s = 0`` is used, as in Ericson.
 * Zero-length segments need no special branch: their numerators vanish with
-  them, so the squared lengths are only floored by a tiny positive number to
-  avoid ``0 / 0``. No input with finite coordinates below `MAX_COORDINATE`
-  produces NaN.
+  them, so the squared lengths are only floored by a tiny positive number
+  (segments shorter than ~1e-138 act as points) to avoid ``0 / 0``. No input
+  with finite coordinates of magnitude up to `MAX_COORDINATE` produces NaN.
 
 The final ``s`` is recomputed by projecting ``Q(t)`` onto ``P``, and the distance
 is measured as ``|P(s) - Q(t)|`` from the points themselves rather than from the
 quadratic form, which would lose half the digits near contact.
+
+Against an exact rational oracle the absolute error stays within a few ulps of
+the largest coordinate magnitude (about ``6e-16`` relative in the test suite),
+for any scale from ``1e-130`` to `MAX_COORDINATE`; below that, squared lengths
+underflow and the absolute error is bounded by ~``1e-150`` instead.
 """
 
 from __future__ import annotations
@@ -93,11 +98,12 @@ def validate_points(name: str, array: ArrayLike, *, ndim: int | None = None) -> 
         raise ValueError(
             f"{name} must be a numeric array of 3-D points, got {type(array).__name__}"
         ) from exc
-    if ndim is not None and arr.ndim != ndim:
-        expected = "(" + ", ".join(["n"] * (ndim - 1) + ["3"]) + ")"
+    if ndim is None:
+        if arr.ndim == 0 or arr.shape[-1] != 3:
+            raise ValueError(f"{name} must have shape (..., 3), got shape {arr.shape}")
+    elif arr.ndim != ndim or arr.shape[-1] != 3:
+        expected = "(3,)" if ndim == 1 else "(" + "n, " * (ndim - 1) + "3)"
         raise ValueError(f"{name} must have shape {expected}, got shape {arr.shape}")
-    if arr.ndim == 0 or arr.shape[-1] != 3:
-        raise ValueError(f"{name} must have shape (..., 3), got shape {arr.shape}")
     # One reduction checks finiteness and range: NaN compares false.
     if arr.size and not np.abs(arr).max() <= MAX_COORDINATE:
         bad = ~np.isfinite(arr)
@@ -121,7 +127,7 @@ def _solve(
     """Core solver on broadcastable inputs; ``shape`` is the broadcast leading shape.
 
     ``d1 = p1 - p0`` and ``d2 = q1 - q0``. Written for a minimal number of NumPy
-    calls because each costs about a microsecond on arrays of a few dozen pairs.
+    calls: on a few dozen pairs each costs ~0.5 us, far more than the arithmetic.
     """
     # Stack d1 and w = q0 - p0 so that both are orthogonalised against d2 in one go.
     x = np.empty((2, *shape, 3))
@@ -163,7 +169,7 @@ def closest_points(
         The leading axes of all four arguments broadcast against each other.
     check : bool, default True
         Validate shapes and values with `validate_points`. Pass False only for
-        inputs already known to be finite float arrays of the right shape.
+        inputs already known to be finite arrays of the right shape.
 
     Returns
     -------
@@ -187,7 +193,10 @@ def closest_points(
         q0 = validate_points("q0", q0)
         q1 = validate_points("q1", q1)
     else:
-        p0, p1, q0, q1 = (np.asarray(x, dtype=np.float64) for x in (p0, p1, q0, q1))
+        p0 = np.asarray(p0, dtype=np.float64)
+        p1 = np.asarray(p1, dtype=np.float64)
+        q0 = np.asarray(q0, dtype=np.float64)
+        q1 = np.asarray(q1, dtype=np.float64)
     try:
         shape = np.broadcast_shapes(p0.shape[:-1], p1.shape[:-1], q0.shape[:-1], q1.shape[:-1])
     except ValueError:
@@ -230,8 +239,9 @@ def pairwise_segment_distance(
     B0, B1 : array_like, shape (m, 3)
         End points of the second set of segments.
     check : bool, default True
-        Validate the inputs. The per-cycle hot path should pass False with
-        float64 arrays of the right shapes.
+        Validate the inputs. The per-cycle hot path should pass False; the
+        inputs are then only converted to float64 arrays, and wrong shapes or
+        non-finite values give undefined results (NaN, or a NumPy error).
 
     Returns
     -------
@@ -255,5 +265,10 @@ def pairwise_segment_distance(
             raise ValueError(f"A1 must have the same shape as A0 {A0.shape}, got {A1.shape}")
         if B1.shape != B0.shape:
             raise ValueError(f"B1 must have the same shape as B0 {B0.shape}, got {B1.shape}")
+    else:  # a no-op for float64 arrays (~50 ns each), but lets lists through
+        A0 = np.asarray(A0, dtype=np.float64)
+        A1 = np.asarray(A1, dtype=np.float64)
+        B0 = np.asarray(B0, dtype=np.float64)
+        B1 = np.asarray(B1, dtype=np.float64)
     # Pair (i, j) sits at [i, j]: A broadcasts along axis 1, B along axis 0.
     return _solve((A1 - A0)[:, None], B1 - B0, A0[:, None], B0, (A0.shape[0], B0.shape[0]))

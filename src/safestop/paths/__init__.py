@@ -2,5 +2,6 @@
 
 from safestop.paths.quintic_path import QuinticPath, smoothstep5
 from safestop.paths.random_trajectory import RandomTrajectoryGenerator, TrajectorySample
+from safestop.paths.spline_path import SplinePath
 
-__all__ = ["QuinticPath", "RandomTrajectoryGenerator", "TrajectorySample", "smoothstep5"]
+__all__ = ["QuinticPath", "RandomTrajectoryGenerator", "SplinePath", "TrajectorySample", "smoothstep5"]

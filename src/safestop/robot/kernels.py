@@ -61,7 +61,9 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = 0, 1, 2
 # Layout. Both kernels loop over joints outside and over the states of the batch inside,
 # keeping per-state quantities in the rows of one (rows, T) workspace: the states are
 # independent, so the CPU overlaps them, and every table entry is loaded once per joint
-# rather than once per state (about 25% faster than one state after the other).
+# rather than once per state (about 20% faster than one state after the other). Numba does
+# not vectorise these loops (aliasing between the work rows): this is scalar code, and the
+# gain over Pinocchio is the saved Python call overhead, not faster arithmetic.
 
 
 def _jit(fn):
@@ -434,8 +436,9 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
 def warmup() -> None:
     """Compile (or load from Numba's cache) both kernels for C-contiguous float64 input.
 
-    Optional: the kernels also compile lazily on first call; this moves that cost (about a
-    second the first time, milliseconds from the cache) out of a control loop.
+    Optional: the kernels also compile lazily on first call; this moves that cost (a few
+    seconds the first time, well under a second from Numba's on-disk cache) out of a
+    control loop.
     """
     table = np.zeros((1, NCOL))
     table[0, C_R] = table[0, C_R + 4] = table[0, C_R + 8] = 1.0

@@ -62,20 +62,39 @@ class StopVerification:
         return bool(ok)
 
 
+def _nearest_on_polyline(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance from each row of ``x`` (T, d) to the polyline through ``poly`` (n, d).
+
+    The nearest vertex is found by brute force in chunks (bounded memory), then refined by
+    projecting onto the two chords beside it, so the result is exact to O(h^2) in the grid.
+    """
+    out = np.empty(x.shape[0])
+    for s0 in range(0, x.shape[0], 256):
+        xs = x[s0:s0 + 256]
+        d2 = ((xs[:, None, :] - poly[None, :, :]) ** 2).sum(-1)
+        idx = np.argmin(d2, axis=1)
+        best = np.sqrt(d2[np.arange(xs.shape[0]), idx])
+        for off in (-1, 0):
+            i0 = np.clip(idx + off, 0, poly.shape[0] - 2)
+            a, b = poly[i0], poly[i0 + 1]
+            ab = b - a
+            t = np.clip(((xs - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+            best = np.minimum(best, np.linalg.norm(xs - (a + t[:, None] * ab), axis=1))
+        out[s0:s0 + 256] = best
+    return out
+
+
 def _distance_to_path(robot: RobotModel, data, path: QuinticPath, q: np.ndarray, g_lo: float,
-                      g_hi: float, n: int = 4001) -> tuple[float, float]:
-    """max over rows of q of the distance to the nearest path point in [g_lo, g_hi]."""
+                      g_hi: float, n: int = 2001) -> tuple[float, float]:
+    """max over rows of q of the distance to the path over [g_lo, g_hi]: joint space and TCP."""
     gam = np.linspace(max(g_lo, 0.0), min(g_hi, 1.0), n)
     qp = path.q(gam)
-    # Joint space: nearest grid point, refined by projecting onto the neighbouring chords.
-    d2 = ((q[:, None, :] - qp[None, :, :]) ** 2).sum(-1)
-    idx = np.argmin(d2, axis=1)
-    dj = np.sqrt(d2[np.arange(q.shape[0]), idx])
+    dj = _nearest_on_polyline(q, qp)
     tcp_i = robot.tcp_point_index
-    step = max(1, q.shape[0] // 200)
-    tcp_path = np.array([frame_points(robot, data, x)[tcp_i] for x in qp[:: max(1, n // 1000)]])
+    step = max(1, q.shape[0] // 300)
+    tcp_path = np.array([frame_points(robot, data, x)[tcp_i] for x in qp])
     tcp_q = np.array([frame_points(robot, data, x)[tcp_i] for x in q[::step]])
-    dc = np.sqrt(((tcp_q[:, None, :] - tcp_path[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    dc = _nearest_on_polyline(tcp_q, tcp_path)
     return float(dj.max()), float(dc.max())
 
 

@@ -1,0 +1,59 @@
+"""A curved joint-space path: a C2 cubic spline through the waypoints (SciPy).
+
+The rest-to-rest quintic path of the study is a polyline in joint space (each segment is
+q_j + (q_{j+1} - q_j) s(u)), so any stop whose velocity and acceleration are parallel to the
+segment stays on it geometrically. A spline through the same points is curved, which is the
+case where a joint-space stop (approach 2) visibly leaves the path. Same interface as
+:class:`~safestop.paths.quintic_path.QuinticPath`; held at its end points outside [0, 1]
+with zero derivatives (clamped end conditions make that C1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from safestop.validation import as_finite_array
+
+
+class SplinePath:
+    """q(gamma) = clamped cubic spline through waypoints at gamma_k = k / K."""
+
+    def __init__(self, waypoints: np.ndarray) -> None:
+        wp = as_finite_array("SplinePath.waypoints", waypoints, shape=(None, None))
+        if wp.shape[0] < 2:
+            raise ValueError(f"SplinePath.waypoints needs at least 2 points, got {wp.shape[0]}")
+        self.waypoints = wp
+        self.n_segments = wp.shape[0] - 1
+        self._spline = CubicSpline(np.linspace(0.0, 1.0, wp.shape[0]), wp, bc_type="clamped", axis=0)
+
+    @property
+    def nq(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    def evaluate(self, gamma, order: int = 0) -> np.ndarray:
+        raw = np.asarray(gamma, dtype=float)
+        g = np.clip(raw, 0.0, 1.0)
+        val = self._spline(g, order)
+        if order == 0:
+            return val
+        inside = ((raw >= 0.0) & (raw <= 1.0))[..., None]
+        return np.where(inside, val, 0.0)
+
+    def q(self, gamma):
+        return self.evaluate(gamma, 0)
+
+    def dq(self, gamma):
+        return self.evaluate(gamma, 1)
+
+    def ddq(self, gamma):
+        return self.evaluate(gamma, 2)
+
+    def dddq(self, gamma):
+        return self.evaluate(gamma, 3)
+
+    def state(self, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.evaluate(gamma, 0), self.evaluate(gamma, 1), self.evaluate(gamma, 2)
+
+    def waypoint_gammas(self) -> np.ndarray:
+        return np.linspace(0.0, 1.0, self.n_segments + 1)
