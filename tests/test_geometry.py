@@ -772,6 +772,12 @@ def _capsule_pose(p0: np.ndarray, p1: np.ndarray):
     return rotation, (p0 + p1) / 2.0, length
 
 
+# Both libraries drift from the exact answer for nearly parallel capsules (by up to
+# ~1e-9 for python-fcl 0.7 and ~1e-7 for Coal 3.0, where the exact oracle sides with
+# this implementation), hence the loose tolerance of the two comparisons below.
+EXTERNAL_TOL = 1e-6
+
+
 def _separated_capsule_pairs(count: int):
     rng = np.random.default_rng(11)
     kinds = ("random", "parallel", "nearly_parallel", "one_degenerate", "both_degenerate")
@@ -797,7 +803,7 @@ def test_capsule_clearance_matches_fcl():
 
     for first, second, clearance in _separated_capsule_pairs(200):
         found = fcl.distance(obj(first), obj(second), fcl.DistanceRequest(), fcl.DistanceResult())
-        assert found == pytest.approx(clearance, abs=1e-6)
+        assert found == pytest.approx(clearance, abs=EXTERNAL_TOL)
 
 
 def test_capsule_clearance_matches_coal():
@@ -813,4 +819,4 @@ def test_capsule_clearance_matches_coal():
         found = coal.distance(
             obj(first), obj(second), coal.DistanceRequest(), coal.DistanceResult()
         )
-        assert found == pytest.approx(clearance, abs=1e-6)
+        assert found == pytest.approx(clearance, abs=EXTERNAL_TOL)

@@ -78,6 +78,78 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _write_reports(rows: list[dict], out: Path, cfg, solver: str) -> list[Path]:
+    """Per-simulation metrics, Table 1 and Fig. 3 per constraint set, and the extra figures."""
+    import pandas as pd
+
+    from safestop.study import report
+
+    df = pd.DataFrame(rows)
+    written = [out / "simulations.csv"]
+    df.to_csv(written[0], index=False)
+    for cs in cfg.study.constraint_sets:
+        sub = df[df["constraints"] == cs]
+        if sub.empty:
+            continue
+        written += list(report.write_table1(sub, out, cs, solver).values())
+        written += list(report.plot_fig3(sub, out / f"fig3_{cs}.png", cs, solver).values())
+    written += list(report.write_extras(df, out).values())
+    written.append(report.plot_extras(df, out / "extras.png"))
+    return [Path(w) for w in written if w is not None]
+
+
+def _study(cfg, args, label: str) -> int:
+    import time
+
+    from safestop.study.runner import run_study
+
+    out = _writable_dir(args.out)
+    solver = args.solver or cfg.stop.solver
+    if args.scheduler is None and args.workers is not None and args.workers < 1:
+        raise SystemExit(f"safestop {label}: --workers must be >= 1, got {args.workers}")
+    t0 = time.perf_counter()
+    rows = run_study(cfg, out, solver=solver, workers=args.workers, scheduler=args.scheduler,
+                     progress=not args.no_progress, example_seed=cfg.study.first_seed)
+    wall = time.perf_counter() - t0
+    written = _write_reports(rows, out, cfg, solver)
+    print(f"safestop {label}: {len(rows)} simulations ({solver} solver) in {wall:.0f} s; wrote into {out}:")
+    for w in written:
+        print(f"  {w.name}")
+    for cs in cfg.study.constraint_sets:
+        md = out / f"table1_{cs}.md"
+        if md.exists():
+            print()
+            print(md.read_text())
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    cfg = default_config()
+    if args.n is not None:
+        if args.n < 1:
+            raise SystemExit(f"safestop reproduce: --n must be a positive count, got {args.n}")
+        from safestop.config import parse_config
+
+        data = cfg.model_dump(mode="json")
+        data["study"]["n_simulations"] = args.n
+        cfg = parse_config(data)
+    return _study(cfg, args, "reproduce")
+
+
+def cmd_study(args) -> int:
+    cfg = load_config(args.config)
+    return _study(cfg, args, "study")
+
+
+def _add_study_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    p.add_argument("--solver", default=None, choices=["exact", "sqp10"], help="stop-time solver")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask distributed scheduler (tcp://host:8786) instead")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="safestop", description=__doc__ or "safestop")
     sub = p.add_subparsers(dest="command", required=True)
@@ -95,6 +167,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--ideal-tracking", action="store_true", help="skip the plant: follow the reference")
     r.add_argument("--out", default="results/run")
     r.set_defaults(func=cmd_run)
+
+    rp = sub.add_parser("reproduce", help="the paper's study with the default configuration: Table 1, Figs. 2-3")
+    _add_study_options(rp, "results")
+    rp.add_argument("--n", type=int, default=None, help="simulations per approach and set (default 100)")
+    rp.set_defaults(func=cmd_reproduce)
+
+    st = sub.add_parser("study", help="a study of any configuration file (see 'safestop config')")
+    st.add_argument("config", help="YAML configuration")
+    _add_study_options(st, "results/study")
+    st.set_defaults(func=cmd_study)
     return p
 
 

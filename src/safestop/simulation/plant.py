@@ -28,7 +28,12 @@ class ControllerGains:
 
 
 def _friction(robot: RobotModel, qd: np.ndarray, smoothing: float) -> np.ndarray:
-    return robot.friction.torque(qd, np.clip(qd / smoothing, -1.0, 1.0))
+    f = robot.friction
+    if f.kind != "linear":
+        return f.torque(qd, np.clip(qd / smoothing, -1.0, 1.0))
+    sign = qd / smoothing
+    np.clip(sign, -1.0, 1.0, out=sign)
+    return f.viscous * qd + f.coulomb * sign
 
 
 class ComputedTorqueController:
@@ -55,7 +60,7 @@ class ComputedTorqueController:
 class Plant:
     """The robot's motion from its forward dynamics."""
 
-    def __init__(self, robot: RobotModel, q0: np.ndarray, substeps: int = 4,
+    def __init__(self, robot: RobotModel, q0: np.ndarray, substeps: int = 2,
                  coulomb_smoothing: float = 1e-3) -> None:
         self.robot = robot
         self.q = np.array(q0, dtype=float)

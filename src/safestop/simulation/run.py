@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from safestop.geometry.segment_distance import pairwise_segment_distance
+from safestop.geometry.distance_kernel import pairwise_distances
 from safestop.human import HumanMotion, WalkingMotion
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.paths.quintic_path import QuinticPath
@@ -22,7 +22,7 @@ from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.robot.model import RobotModel
 from safestop.simulation.plant import ComputedTorqueController, ControllerGains, Plant
 from safestop.stops.constraints import ConstraintSet
-from safestop.stops.planners import make_planner
+from safestop.stops.planners import default_chain, make_planner
 from safestop.stops.solvers import ExactSolver, SQPSolver
 from safestop.stops.verify import verify_stop
 from safestop.supervisor.supervisor import (
@@ -104,7 +104,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     options = options or SimulationOptions()
     human = human if human is not None else WalkingMotion()
     wall0 = time.perf_counter()
-    pd = pd if pd is not None else PathDynamics(robot, path)
+    if chain is None:
+        chain = default_chain(robot)
+    zero_qd = np.zeros(robot.nq)
+    pd = pd if pd is not None else PathDynamics(robot, path, chain=chain)
     planner = make_planner(approach, pd, constraints, chain=chain)
     sup = Supervisor(pd, planner, solver, settings)
     dt = settings.period
@@ -151,8 +154,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         track = float(np.max(np.abs(cmd.q - plant.q)))
         max_track = max(max_track, track)
         # True clearance between the robot's and the person's SSL surfaces.
-        a_r, b_r = ssl_segments(robot, frame_points(robot, data, plant.q))
-        d, _, _ = pairwise_segment_distance(a_r, b_r, h.a, h.b, check=False)
+        pts = chain.point_kinematics(plant.q, zero_qd)[0] if chain is not None else frame_points(robot, data, plant.q)
+        a_r, b_r = ssl_segments(robot, pts)
+        d = pairwise_distances(a_r, b_r, h.a, h.b)
         clear = float(np.min(d - r_v[:, None] - h.radius[None, :]))
         moving = dg.state in MOVING_STATES and float(np.max(np.abs(plant.qd))) > 1e-6
         if moving:

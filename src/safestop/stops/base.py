@@ -68,8 +68,11 @@ class StopProblem(ABC):
     def is_feasible(self, t_s: float) -> bool:
         return self.violation(t_s) <= 0.0
 
-    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+    def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:
         """Smallest feasible t_s: first feasible grid point, refined by bisection.
+
+        ``hint`` (the previous cycle's t_s) may be used to narrow the refinement; it never
+        changes which grid bracket is refined.
 
         Returns ``(t_s, found, evaluations)``; ``t_s`` is feasible and ``t_s - tol`` is not
         (unless ``t_s`` is the first grid point). Kernel-backed problems override this with

@@ -8,6 +8,8 @@ so one feasibility test costs n_instants x nq multiply-adds.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from safestop.paths.path_dynamics import PathDynamics
@@ -15,6 +17,14 @@ from safestop.stops import _pc_kernel
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.timing.laws import CubicStopLaw
+
+
+@lru_cache(maxsize=16)
+def _instants(n: int) -> np.ndarray:
+    """u_j = j / (n - 1): the checked instants as fractions of t_s (read-only, shared)."""
+    u = np.linspace(0.0, 1.0, n)
+    u.flags.writeable = False
+    return u
 
 
 class PathConsistentStop(Stop):
@@ -78,7 +88,7 @@ class PathConsistentStopProblem(StopProblem):
         self.constraints = constraints
         self.t_start = float(t_start)
         self.gamma, self.gamma_dot, self.gamma_ddot = float(gamma), float(gamma_dot), float(gamma_ddot)
-        self.u = np.linspace(0.0, 1.0, constraints.n_instants)
+        self.u = _instants(constraints.n_instants)
         self._kernel = _pc_kernel.KERNEL if use_kernel else None
         self._tau_max = constraints.tau_max
         self._qdd_max = constraints.qdd_max
@@ -112,7 +122,7 @@ class PathConsistentStopProblem(StopProblem):
         return (self.gamma, self.gamma_dot, self.gamma_ddot, pd.h, pd.a, pd.b, pd.c, pd.dq, pd.ddq,
                 pd.fv, pd.fc, self._tau_max, self._qdd_max, self.constraints.n_instants)
 
-    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+    def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:
         if self._kernel is None:
             return super().first_feasible(grid, tol)
         return self._kernel.first_feasible(self._args(), grid, tol)

@@ -169,7 +169,7 @@ class QuinticStopProblem(StopProblem):
         sign[last] = np.where(fs == 0, np.sign(c5[last]), fs)
         return q, qd, qdd, sign
 
-    def first_feasible(self, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
+    def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:
         """The grid scan and bisection of the base class, batched.
 
         Each feasibility test here needs the full inverse dynamics at every instant, so the
@@ -177,6 +177,12 @@ class QuinticStopProblem(StopProblem):
         with regula falsi (Illinois variant) safeguarded by bisection: the violation is
         continuous in t_s, so this needs far fewer tests than bisection alone.
         """
+        if self.chain is not None and _quintic_kernel.first_feasible is not None:
+            # Fused compiled search: one instant at a time, stopping at the first violation.
+            grid = np.unique(np.concatenate([grid[::2], grid[-1:]]))
+            return _quintic_kernel.first_feasible(self.chain, self.q0, self.qd0, self.qdd0,
+                                                  self.constraints.tau_max, self.constraints.qdd_max,
+                                                  self._u, grid, tol, hint or 0.0)
         evals = 0
         chunk = 3
         # A coarser scan than the base class (every 4th point of the solver's grid): the
@@ -220,6 +226,9 @@ class QuinticStopProblem(StopProblem):
         return float(grid[-1]), False, evals
 
     def violation(self, t_s: float) -> float:
+        if self.chain is not None and _quintic_kernel.violation is not None:
+            return _quintic_kernel.violation(self.chain, self.q0, self.qd0, self.qdd0, self.constraints.tau_max,
+                                             self.constraints.qdd_max, self._u, t_s)
         return float(self.violation_many(np.array([float(t_s)]))[0])
 
     def ratios(self, t_s: float) -> np.ndarray:

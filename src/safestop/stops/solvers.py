@@ -105,7 +105,7 @@ class ExactSolver:
     def solve(self, problem: StopProblem, t_prev: float) -> SolveResult:
         start = time.perf_counter()
         s = self.settings
-        t_min, found, evals = problem.first_feasible(self.grid, self.tol)
+        t_min, found, evals = problem.first_feasible(self.grid, self.tol, t_prev)
         if not found:
             v = problem.violation(s.t_max)
             return SolveResult(s.t_max, v <= 0.0, True, t_min, v, evals + 1, self.name,

@@ -20,12 +20,12 @@ from enum import Enum
 
 import numpy as np
 
-from safestop.geometry.segment_distance import pairwise_segment_distance
+from safestop.geometry.distance_kernel import pairwise_distances
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.separation.protective_distance import SeparationParameters, danger_test
 from safestop.stops.base import Stop
-from safestop.stops.planners import StopPlanner
+from safestop.stops.planners import StopPlanner, default_chain
 from safestop.stops.solvers import ExactSolver, SQPSolver
 from safestop.timing.laws import HoldLaw, NominalLaw, ResumeLaw, TimingLaw
 from safestop.validation import check_finite_scalar
@@ -174,6 +174,8 @@ class Supervisor:
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
         self._data = self.robot.create_data()
+        self._chain = default_chain(self.robot)
+        self._zero_qd = np.zeros(self.robot.nq)
         self._r_v = self.robot.ssl_radii
         self._eps = 1e-9
 
@@ -236,8 +238,8 @@ class Supervisor:
             return "fail-safe: human data malformed"
         if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape or r.shape != (a.shape[0],) or a.shape[0] == 0:
             return f"fail-safe: human data malformed (shapes {a.shape}, {b.shape}, {r.shape})"
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(r))
-                and math.isfinite(stamp)):
+        # A sum of finite numbers is finite (huge values that overflow are rejected too).
+        if not (math.isfinite(float(a.sum()) + float(b.sum()) + float(r.sum())) and math.isfinite(stamp)):
             return "fail-safe: human data not finite"
         if np.any(r < 0):
             return "fail-safe: negative human radius"
@@ -249,10 +251,13 @@ class Supervisor:
         return ""
 
     def _robot_segments(self, t: float, q_measured: np.ndarray | None, gamma: float):
-        if q_measured is not None and np.all(np.isfinite(q_measured)):
-            pts = frame_points(self.robot, self._data, q_measured)
+        q = q_measured
+        if q is None or not math.isfinite(float(np.sum(q))):
+            q = self.path.state(gamma)[0]
+        if self._chain is not None:
+            pts = self._chain.point_kinematics(np.ascontiguousarray(q, dtype=float), self._zero_qd)[0]
         else:
-            pts = frame_points(self.robot, self._data, self.path.state(gamma)[0])
+            pts = frame_points(self.robot, self._data, q)
         return ssl_segments(self.robot, pts)
 
     def _check(self, t: float, law: TimingLaw, human: HumanObservation | None,
@@ -276,8 +281,8 @@ class Supervisor:
             margin, dist, pair, danger = -math.inf, math.nan, (-1, -1), True
         else:
             a, b = self._robot_segments(t, q_measured, g0)
-            d, _, _ = pairwise_segment_distance(a, b, np.asarray(human.a, float), np.asarray(human.b, float),
-                                                check=False)
+            d = pairwise_distances(a, b, np.ascontiguousarray(human.a, dtype=float),
+                                   np.ascontiguousarray(human.b, dtype=float))
             test = danger_test(d, r_sz, np.asarray(human.radius, float), s_h)
             margin, dist, pair, danger = test.margin, test.distance, test.pair, test.danger
         chk = _Check(res.t_s, stop, r_sz, s_h, margin, dist, pair, danger, res.flagged, res.seconds)
