@@ -227,3 +227,13 @@ def test_batched_path_tables_equal_pinocchio_tables(panda, sample):
     b.W = np.concatenate([np.zeros((1, 4)), np.cumsum(0.5 * (b.cap_speed[1:] + b.cap_speed[:-1]) * b.h, 0)])
     for name in ("a", "b", "c", "cap_speed", "W"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=1e-10, err_msg=name)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+def test_compiled_quintic_stopping_distance_equals_reference(panda, path_dynamics):
+    cs = constraint_set("franka", panda)
+    p = _quintic(path_dynamics, cs, 0.37, 0.12, 0.05)
+    stop = p.stop(0.4)
+    fast = stop.stopping_distance()
+    stop.chain = None
+    np.testing.assert_allclose(fast, stop.stopping_distance(), rtol=1e-12, atol=1e-14)

@@ -31,8 +31,9 @@ def _friction(robot: RobotModel, qd: np.ndarray, smoothing: float) -> np.ndarray
     f = robot.friction
     if f.kind != "linear":
         return f.torque(qd, np.clip(qd / smoothing, -1.0, 1.0))
-    sign = qd / smoothing
-    np.clip(sign, -1.0, 1.0, out=sign)
+    sign = qd * (1.0 / smoothing)
+    np.minimum(sign, 1.0, out=sign)
+    np.maximum(sign, -1.0, out=sign)
     return f.viscous * qd + f.coulomb * sign
 
 

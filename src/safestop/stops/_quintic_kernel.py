@@ -3,6 +3,7 @@ instants of several candidate stop times in one call. Reference: :meth:`QuinticS
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 sample_states = None
 first_feasible = None
 violation = None
+stopping_distance = None
 
 try:  # pragma: no cover - exercised when numba is installed
     if os.environ.get("SAFESTOP_NO_NUMBA"):
@@ -51,11 +53,17 @@ if njit is not None:
                         s = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
                     sign[r, m] = s
 
-    from safestop.robot.kernels import FRICTION_GIVEN_SIGN, rnea_batch
+    from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch
+
+    _BLOCK = 5
 
     @njit(cache=True)
     def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out):
-        """max ratio - 1 of the quintic stop of duration T; stops at the first violation."""
+        """max ratio - 1 of the quintic stop of duration T.
+
+        The instants are evaluated in blocks of ``_BLOCK`` (one batched RNEA each); with
+        ``early`` the test stops after the first block that violates a limit.
+        """
         nq = q0.shape[0]
         n_inst = u.shape[0]
         c3 = np.empty(nq)
@@ -66,46 +74,97 @@ if njit is not None:
             c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
             c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
         worst = -1.0
-        for j in range(n_inst):
-            tau = u[j] * T
-            for m in range(nq):
-                bq[0, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
-                v = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
-                bqd[0, m] = v
-                acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
-                bqdd[0, m] = acc
-                if j == n_inst - 1:
-                    jerk = 6 * c3[m] + 24 * c4[m] * T + 60 * c5[m] * T * T
-                    snap = 24 * c4[m] + 120 * c5[m] * T
-                    if jerk != 0.0:
-                        sg = 1.0 if jerk > 0 else -1.0
-                    elif snap != 0.0:
-                        sg = -1.0 if snap > 0 else 1.0
+        block = bq.shape[0]
+        for j0 in range(0, n_inst, block):
+            nb = min(block, n_inst - j0)
+            for k in range(nb):
+                j = j0 + k
+                tau = u[j] * T
+                for m in range(nq):
+                    bq[k, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
+                    v = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
+                    bqd[k, m] = v
+                    acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
+                    bqdd[k, m] = acc
+                    if j == n_inst - 1:
+                        jerk = 6 * c3[m] + 24 * c4[m] * T + 60 * c5[m] * T * T
+                        snap = 24 * c4[m] + 120 * c5[m] * T
+                        if jerk != 0.0:
+                            sg = 1.0 if jerk > 0 else -1.0
+                        elif snap != 0.0:
+                            sg = -1.0 if snap > 0 else 1.0
+                        else:
+                            sg = 1.0 if c5[m] > 0 else (-1.0 if c5[m] < 0 else 0.0)
                     else:
-                        sg = 1.0 if c5[m] > 0 else (-1.0 if c5[m] < 0 else 0.0)
-                else:
-                    sg = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-                bs[0, m] = sg
-                r = abs(acc) / qdd_max[m]
-                if r > worst:
-                    worst = r
-            rnea_batch(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out)
-            for m in range(nq):
-                r = abs(out[0, m]) / tau_max[m]
-                if r > worst:
-                    worst = r
+                        sg = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+                    bs[k, m] = sg
+                    r = abs(acc) / qdd_max[m]
+                    if r > worst:
+                        worst = r
+            rnea_batch(table, gravity, bq[:nb], bqd[:nb], bqdd[:nb], bs[:nb], FRICTION_GIVEN_SIGN, out[:nb])
+            for k in range(nb):
+                for m in range(nq):
+                    r = abs(out[k, m]) / tau_max[m]
+                    if r > worst:
+                        worst = r
             if early and worst > 1.0:
                 return worst - 1.0
         return worst - 1.0
 
     @njit(cache=True)
+    def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out):
+        """S_s of eq. (3): composite Simpson over n (odd) instants of eq. (8) along the stop."""
+        nq = q0.shape[0]
+        q = np.empty((n, nq))
+        qd = np.empty((n, nq))
+        for m in range(nq):
+            c3 = -6.0 * v0[m] / T**2 - 1.5 * a0[m] / T
+            c4 = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
+            c5 = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
+            for j in range(n):
+                tau = T * j / (n - 1)
+                q[j, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3 + tau * (c4 + tau * c5))))
+                qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+        n_pts = points.shape[0]
+        pos = np.empty((n, n_pts, 3))
+        vel = np.empty((n, n_pts, 3))
+        point_kinematics_batch(table, points, q, qd, pos, vel)
+        h = T / (n - 1)
+        for k in range(idx.shape[0]):
+            acc = 0.0
+            ia = idx[k, 0]
+            ib = idx[k, 1]
+            r = radius[k]
+            for j in range(n):
+                dx = pos[j, ib, 0] - pos[j, ia, 0]
+                dy = pos[j, ib, 1] - pos[j, ia, 1]
+                dz = pos[j, ib, 2] - pos[j, ia, 2]
+                L = math.sqrt(dx * dx + dy * dy + dz * dz)
+                wx = vel[j, ib, 0] - vel[j, ia, 0]
+                wy = vel[j, ib, 1] - vel[j, ia, 1]
+                wz = vel[j, ib, 2] - vel[j, ia, 2]
+                if L > 1e-12:
+                    ux, uy, uz = dx / L, dy / L, dz / L
+                    dot = ux * wx + uy * wy + uz * wz
+                    dux = (wx - ux * dot) / L * r
+                    duy = (wy - uy * dot) / L * r
+                    duz = (wz - uz * dot) / L * r
+                else:
+                    dux = duy = duz = 0.0
+                sa = math.sqrt((vel[j, ia, 0] - dux) ** 2 + (vel[j, ia, 1] - duy) ** 2 + (vel[j, ia, 2] - duz) ** 2)
+                sb = math.sqrt((vel[j, ib, 0] + dux) ** 2 + (vel[j, ib, 1] + duy) ** 2 + (vel[j, ib, 2] + duz) ** 2)
+                w = 1.0 if (j == 0 or j == n - 1) else (4.0 if j % 2 == 1 else 2.0)
+                acc += w * max(sa, sb)
+            out[k] = acc * h / 3.0
+
+    @njit(cache=True)
     def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint):
         nq = q0.shape[0]
-        bq = np.empty((1, nq))
-        bqd = np.empty((1, nq))
-        bqdd = np.empty((1, nq))
-        bs = np.empty((1, nq))
-        out = np.empty((1, nq))
+        bq = np.empty((_BLOCK, nq))
+        bqd = np.empty((_BLOCK, nq))
+        bqdd = np.empty((_BLOCK, nq))
+        bs = np.empty((_BLOCK, nq))
+        out = np.empty((_BLOCK, nq))
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
@@ -172,9 +231,14 @@ if njit is not None:
 
     def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T):  # noqa: F811
         nq = q0.shape[0]
-        b = np.empty((5, 1, nq))
+        b = np.empty((5, _BLOCK, nq))
         return float(_violation(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, float(T), False,
                                 b[0], b[1], b[2], b[3], b[4]))
+
+    def stopping_distance(chain, idx, radius, q0, v0, a0, T, n):  # noqa: F811
+        out = np.empty(idx.shape[0])
+        _stopping_distance(chain._table, chain._points, q0, v0, a0, float(T), int(n), idx, radius, out)
+        return out
 
     def sample_states(q0, v0, a0, ts, u):  # noqa: F811
         n = ts.shape[0] * u.shape[0]

@@ -14,6 +14,8 @@ instants in one call; without it, Pinocchio's ``rnea`` is called per instant.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from safestop.robot.dynamics import rnea_many
@@ -60,10 +62,18 @@ class QuinticStop(Stop):
         self.t_start = float(t_start)
         self.t_s = float(t_s)
         self.q0, self.qd0, self.qdd0 = q0, qd0, qdd0
-        self.coeffs = quintic_coefficients(qd0, qdd0, self.t_s)
         self.gamma_at_start = float(gamma_at_start)
         self.n_distance = n_distance | 1  # odd: composite Simpson
-        self._final_sign = _final_sign(qd0, qdd0, self.coeffs, self.t_s)
+
+    # Computed on first use: the supervisor builds a stop every cycle but samples it only
+    # when it is executed or verified.
+    @cached_property
+    def coeffs(self) -> np.ndarray:
+        return quintic_coefficients(self.qd0, self.qdd0, self.t_s)
+
+    @cached_property
+    def _final_sign(self) -> np.ndarray:
+        return _final_sign(self.qd0, self.qdd0, self.coeffs, self.t_s)
 
     def joint_state(self, t):
         tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)[:, None]
@@ -80,6 +90,9 @@ class QuinticStop(Stop):
         return np.where((t >= self.t_end)[:, None], self._final_sign, np.sign(qd))
 
     def stopping_distance(self) -> np.ndarray:
+        if self.chain is not None and _quintic_kernel.stopping_distance is not None:
+            return _quintic_kernel.stopping_distance(self.chain, self.robot.ssl_point_index, self.robot.ssl_radii,
+                                                     self.q0, self.qd0, self.qdd0, self.t_s, self.n_distance)
         t = self.t_start + np.linspace(0.0, self.t_s, self.n_distance)
         q, qd, _ = self.joint_state(t)
         if self.chain is not None:

@@ -230,9 +230,13 @@ class Supervisor:
         if human is None:
             return "fail-safe: human data missing"
         try:
-            a = np.asarray(human.a, dtype=float)
-            b = np.asarray(human.b, dtype=float)
-            r = np.asarray(human.radius, dtype=float)
+            a, b, r = human.a, human.b, human.radius
+            if not (type(a) is np.ndarray and a.dtype == np.float64):
+                a = np.asarray(a, dtype=float)
+            if not (type(b) is np.ndarray and b.dtype == np.float64):
+                b = np.asarray(b, dtype=float)
+            if not (type(r) is np.ndarray and r.dtype == np.float64):
+                r = np.asarray(r, dtype=float)
             stamp = float(human.stamp)
         except (TypeError, ValueError, AttributeError):
             return "fail-safe: human data malformed"
@@ -241,7 +245,7 @@ class Supervisor:
         # A sum of finite numbers is finite (huge values that overflow are rejected too).
         if not (math.isfinite(float(a.sum()) + float(b.sum()) + float(r.sum())) and math.isfinite(stamp)):
             return "fail-safe: human data not finite"
-        if np.any(r < 0):
+        if r.min() < 0:
             return "fail-safe: negative human radius"
         age = t - stamp
         if age > self.settings.max_data_age + self._eps:

@@ -17,6 +17,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from safestop.validation import check_finite_scalar
@@ -85,9 +87,12 @@ class CubicStopLaw(TimingLaw):
     t_s: float
 
     def __post_init__(self) -> None:
-        check_finite_scalar("CubicStopLaw.t_s", self.t_s, lo=0.0, lo_open=True)
-        for name in ("t_start", "gamma0", "gamma_dot0", "gamma_ddot0"):
-            check_finite_scalar(f"CubicStopLaw.{name}", getattr(self, name))
+        # One cheap test on the hot path (a law is built every cycle); details only on failure.
+        total = self.t_start + self.gamma0 + self.gamma_dot0 + self.gamma_ddot0 + self.t_s
+        if not (self.t_s > 0.0 and math.isfinite(total)):
+            check_finite_scalar("CubicStopLaw.t_s", self.t_s, lo=0.0, lo_open=True)
+            for name in ("t_start", "gamma0", "gamma_dot0", "gamma_ddot0"):
+                check_finite_scalar(f"CubicStopLaw.{name}", getattr(self, name))
 
     @property
     def k(self) -> float:
