@@ -237,3 +237,31 @@ def test_compiled_quintic_stopping_distance_equals_reference(panda, path_dynamic
     fast = stop.stopping_distance()
     stop.chain = None
     np.testing.assert_allclose(fast, stop.stopping_distance(), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("kw", "words"),
+    [
+        ({"gamma": 1.2}, r"gamma must lie in \[0, 1\], got 1.2"),
+        ({"gamma": -0.1}, r"gamma must lie in \[0, 1\], got -0.1"),
+        ({"gamma_dot": float("nan")}, "gamma_dot must be finite"),
+        ({"gamma_ddot": float("inf")}, "gamma_ddot must be finite"),
+    ],
+)
+def test_bad_path_state_is_rejected_by_both_approaches(path_dynamics, panda, kw, words):
+    cs = constraint_set("paper", panda)
+    state = {"gamma": 0.3, "gamma_dot": 0.1, "gamma_ddot": 0.0} | kw
+    for approach in ("path_consistent", "quintic"):
+        with pytest.raises(ValueError, match=words):
+            make_planner(approach, path_dynamics, cs).problem(0.0, **state)
+
+
+def test_path_with_waypoints_outside_the_joint_limits_is_rejected(panda):
+    from safestop.paths import QuinticPath
+    from safestop.paths.path_dynamics import PathDynamics
+    from safestop.robot.panda import PANDA_READY
+
+    wp = np.vstack([PANDA_READY, PANDA_READY])
+    wp[1, 3] = 0.5  # joint 4 must stay below -0.0698
+    with pytest.raises(ValueError, match=r"waypoints\[1\]\[3\] = 0.5 rad is outside the joint limits"):
+        PathDynamics(panda, QuinticPath(wp), nodes_per_segment=10)

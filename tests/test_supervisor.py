@@ -93,3 +93,14 @@ def test_stale_threshold_is_configurable(panda, path_dynamics):
                      SupervisorSettings(max_data_age=0.1))
     outs = _run(sup, lambda t: _far_person(t - 0.05), 0.5, 0.6)
     assert all(o.diagnostics.state is State.MOVING for o in outs)
+
+
+def test_no_feasible_stop_time_uses_the_upper_bound_and_flags_the_cycle(panda, path_dynamics):
+    # Torque limits below gravity: no stop time is feasible anywhere.
+    cs = constraint_set("paper", panda, tau_scale=0.01)
+    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver())
+    out = sup.update(0.5, _far_person(0.5))
+    assert out.diagnostics.solver_flagged and out.diagnostics.t_s == 2.0
+    assert sup.n_flagged == 1
+    # The zone then covers the longest stop: S_h = v_h (t_r + 2 s).
+    assert out.diagnostics.s_h == pytest.approx(1.6 * 2.005)

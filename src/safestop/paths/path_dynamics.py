@@ -50,6 +50,10 @@ class PathDynamics:
                  chain=None) -> None:
         if nodes_per_segment < 4:
             raise ValueError(f"nodes_per_segment must be >= 4, got {nodes_per_segment}")
+        if path.nq != robot.nq:
+            raise ValueError(f"path has {path.nq} joints, robot {robot.name!r} has {robot.nq}")
+        for i, wp in enumerate(path.waypoints):
+            robot.check_configuration(f"waypoints[{i}]", wp, within_limits=True)
         self.robot = robot
         self.path = path
         n_int = path.n_segments * int(nodes_per_segment)

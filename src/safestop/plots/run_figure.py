@@ -64,7 +64,9 @@ def plot_run(series: dict[str, np.ndarray], summary: dict, path: str | Path,
         for a in arrivals:
             ax.axvline(a, color="k", lw=0.8)
         ax.grid(alpha=0.3, lw=0.5)
-    title = (f"approach {summary.get('approach')} / {summary.get('constraints')} limits, seed "
+    names = {"path_consistent": "(1) path-consistent", "quintic": "(2) joint quintic"}
+    title = (f"approach {names.get(summary.get('approach'), summary.get('approach'))} / "
+             f"{summary.get('constraints')} limits, seed "
              f"{summary.get('seed', '?')}: T-TIME {summary.get('t_time', float('nan')):.2f} s, "
              f"{summary.get('r_stops')} stops (shaded)")
     fig.suptitle(title, fontsize=10)

@@ -8,6 +8,7 @@ so one feasibility test costs n_instants x nq multiply-adds.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -17,6 +18,16 @@ from safestop.stops import _pc_kernel
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.timing.laws import CubicStopLaw
+
+
+def check_path_state(gamma: float, gamma_dot: float, gamma_ddot: float, t_start: float) -> None:
+    """Reject a state at t* that is not a state on the path (cheap on the hot path)."""
+    if 0.0 <= gamma <= 1.0 and math.isfinite(gamma_dot + gamma_ddot + t_start):
+        return
+    for name, v in (("gamma", gamma), ("gamma_dot", gamma_dot), ("gamma_ddot", gamma_ddot), ("t_start", t_start)):
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v!r}")
+    raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
 
 
 @lru_cache(maxsize=16)
@@ -88,6 +99,7 @@ class PathConsistentStopProblem(StopProblem):
         self.constraints = constraints
         self.t_start = float(t_start)
         self.gamma, self.gamma_dot, self.gamma_ddot = float(gamma), float(gamma_dot), float(gamma_ddot)
+        check_path_state(self.gamma, self.gamma_dot, self.gamma_ddot, t_start)
         self.u = _instants(constraints.n_instants)
         self._kernel = _pc_kernel.KERNEL if use_kernel else None
         self._tau_max = constraints.tau_max

@@ -13,7 +13,7 @@ from abc import ABC, abstractmethod
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.stops.base import StopProblem
 from safestop.stops.constraints import ConstraintSet
-from safestop.stops.path_consistent import PathConsistentStopProblem
+from safestop.stops.path_consistent import PathConsistentStopProblem, check_path_state
 from safestop.stops.quintic import QuinticStopProblem
 
 
@@ -64,6 +64,7 @@ class QuinticPlanner(StopPlanner):
         self._data = pd.robot.create_data()
 
     def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
+        check_path_state(gamma, gamma_dot, gamma_ddot, t_start)
         q, dq, ddq = self.pd.path.state(gamma)
         qd = dq * gamma_dot
         qdd = dq * gamma_ddot + ddq * gamma_dot * gamma_dot

@@ -271,6 +271,9 @@ class Supervisor:
         t_star = t + sep.reaction_time
         g0 = law.state(t)[0]
         g, gd, gdd = law.state(t_star)
+        if g >= 1.0:
+            # The robot reaches the end of its path before t*: it will be at rest there.
+            g, gd, gdd = 1.0, 0.0, 0.0
         problem = self.planner.problem(t_star, g, gd, gdd)
         res = self.solver.solve(problem, self.t_prev)
         self.t_prev = res.t_s

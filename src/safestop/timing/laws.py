@@ -14,10 +14,9 @@ One concept with several kinds, all answering :meth:`TimingLaw.evaluate` with
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-
-import math
 
 import numpy as np
 
