@@ -203,7 +203,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         for stop in sup.stops:
             if stop.t_start > (done_t if math.isfinite(done_t) else n_max * dt):
                 continue
-            v = verify_stop(robot, stop, constraints, path)
+            v = verify_stop(robot, stop, constraints, path, chain=chain)
             verified += 1
             worst_ratio = max(worst_ratio, v.worst_torque_ratio)
             worst_dev_j = max(worst_dev_j, v.path_deviation_joint)
@@ -233,6 +233,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "median_solve_us": float(np.median(solve_times) * 1e6) if solve_times else float("nan"),
         "cycles": int(k + 1),
         "wall_seconds": float(wall),
+        "verify_seconds": float(time.perf_counter() - wall0 - wall),
     }
     series: dict[str, np.ndarray] = {}
     if rec:

@@ -84,24 +84,37 @@ def _nearest_on_polyline(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return out
 
 
+def _tcp_points(robot: RobotModel, data, q: np.ndarray, chain) -> np.ndarray:
+    if chain is not None:
+        return chain.point_kinematics(np.ascontiguousarray(q), np.zeros_like(q))[0][:, robot.tcp_point_index]
+    return np.array([frame_points(robot, data, x)[robot.tcp_point_index] for x in q])
+
+
 def _distance_to_path(robot: RobotModel, data, path: QuinticPath, q: np.ndarray, g_lo: float,
-                      g_hi: float, n: int = 2001) -> tuple[float, float]:
-    """max over rows of q of the distance to the path over [g_lo, g_hi]: joint space and TCP."""
+                      g_hi: float, n: int = 1001, chain=None) -> tuple[float, float]:
+    """max over rows of q of the distance to the path over [g_lo, g_hi]: joint space and TCP.
+
+    The path is resolved on ``n`` points and the distance to its polyline is exact to O(h^2);
+    the stop is sampled every 1 ms here (its torques are checked every 0.1 ms).
+    """
     gam = np.linspace(max(g_lo, 0.0), min(g_hi, 1.0), n)
     qp = path.q(gam)
     dj = _nearest_on_polyline(q, qp)
-    tcp_i = robot.tcp_point_index
-    step = max(1, q.shape[0] // 300)
-    tcp_path = np.array([frame_points(robot, data, x)[tcp_i] for x in qp])
-    tcp_q = np.array([frame_points(robot, data, x)[tcp_i] for x in q[::step]])
-    dc = _nearest_on_polyline(tcp_q, tcp_path)
+    dc = _nearest_on_polyline(_tcp_points(robot, data, q, chain), _tcp_points(robot, data, qp, chain))
     return float(dj.max()), float(dc.max())
+
+
+def _path_speed(path: QuinticPath, gamma: float, qd: np.ndarray) -> float:
+    """gamma_dot that gives joint velocity ``qd`` at ``gamma`` (least squares on q')."""
+    dq = path.dq(gamma)
+    nn = float(dq @ dq)
+    return abs(float(dq @ qd)) / nn if nn > 1e-12 else 0.0
 
 
 def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path: QuinticPath,
                 start_state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
                 *, resolution: float = 1e-4, gamma_window: tuple[float, float] | None = None,
-                path_deviation: bool = True) -> StopVerification:
+                path_deviation: bool = True, chain=None) -> StopVerification:
     """Check ``stop`` at ``resolution`` with the exact dynamics.
 
     Parameters
@@ -122,13 +135,20 @@ def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path:
         Range of the path searched for the nearest point (default: around the stop).
     path_deviation
         Compute the path deviation measures (the costliest part).
+    chain
+        Optional compiled chain (:class:`~safestop.robot.chain.SerialChain`) for speed.
     """
     n = max(2, int(np.ceil(stop.t_s / resolution)) + 1)
     t = stop.t_start + np.linspace(0.0, stop.t_s, n)
     q, qd, qdd = stop.joint_state(t)
     sign = stop.coulomb_sign(t)
     data = robot.create_data()
-    tau = rnea_many(robot, data, q, qd, qdd, coulomb_sign=sign)
+    if chain is not None:
+        # Compiled RNEA, tested against Pinocchio to 1e-9 (tests/test_chain_kernels.py).
+        tau = chain.rnea(np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd),
+                         np.ascontiguousarray(sign, dtype=float))
+    else:
+        tau = rnea_many(robot, data, q, qd, qdd, coulomb_sign=sign)
     ratios = np.abs(tau) / constraints.tau_max
     flat = int(np.argmax(ratios))
     worst = float(ratios.flat[flat])
@@ -140,9 +160,12 @@ def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path:
     dev_j = dev_c = float("nan")
     if path_deviation:
         if gamma_window is None:
-            g0 = getattr(stop, "gamma_at_start", None)
-            if g0 is None:
-                g0 = stop.law.gamma0
-            gamma_window = (g0 - 0.05, g0 + 0.05)
-        dev_j, dev_c = _distance_to_path(robot, data, path, q, *gamma_window)
+            g0 = stop.resume_gamma if stop.approach == "quintic" else float(stop.law.gamma0)
+            # Where the stop can be: the path ahead of the start by at most its own length
+            # at the starting speed, and a margin behind.
+            g1 = abs(stop.resume_gamma - g0)
+            ahead = 0.01 + 1.5 * max(g1, _path_speed(path, g0, qd[0]) * stop.t_s)
+            gamma_window = (g0 - 0.01, g0 + ahead)
+        step = max(1, int(round(1e-3 / resolution)))
+        dev_j, dev_c = _distance_to_path(robot, data, path, q[::step], *gamma_window, chain=chain)
     return StopVerification(worst, worst_joint, acc, dev_j, dev_c, jump, float(np.linalg.norm(qd[-1])), n)
