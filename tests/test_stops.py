@@ -265,3 +265,15 @@ def test_path_with_waypoints_outside_the_joint_limits_is_rejected(panda):
     wp[1, 3] = 0.5  # joint 4 must stay below -0.0698
     with pytest.raises(ValueError, match=r"waypoints\[1\]\[3\] = 0.5 rad is outside the joint limits"):
         PathDynamics(panda, QuinticPath(wp), nodes_per_segment=10)
+
+
+def test_single_time_fast_path_equals_vectorised_stop(path_dynamics, panda):
+    cs = constraint_set("franka", panda)
+    for approach in ("path_consistent", "quintic"):
+        p = make_planner(approach, path_dynamics, cs).problem(1.0, 0.4, 0.1, 0.02)
+        stop = p.stop(0.3)
+        for t in (0.9, 1.0, 1.1, 1.3, 1.5):
+            a = stop.state_at(t)
+            b = stop.joint_state(np.array([t]))
+            for x, y in zip(a, b):
+                np.testing.assert_allclose(x, y[0], atol=1e-12)

@@ -18,7 +18,7 @@ from safestop.cli import main
 from safestop.config import ConfigError, default_config, load_config, parse_config
 from safestop.study.runner import RESULTS_FILE, load_rows, run_study
 
-VOLATILE = {"wall_seconds", "median_solve_us"}
+VOLATILE = {"wall_seconds", "verify_seconds", "median_solve_us"}
 
 
 def small_config(n: int = 2, approaches=("path_consistent", "quintic")) -> dict:

@@ -72,6 +72,33 @@ class RunResult:
     summary: dict
 
 
+class _HumanTable:
+    """The person's SSLs at every cycle, precomputed over one period of a periodic motion.
+
+    A walking motion repeats every few seconds; tabulating one period at the control rate
+    replaces a per-cycle evaluation by an index. Motions without a period are evaluated
+    every cycle.
+    """
+
+    def __init__(self, human: HumanMotion, dt: float) -> None:
+        self.human = human
+        self.n = 0
+        period = getattr(human, "period", None)
+        if period is not None and period > 0:
+            n = int(round(period / dt))
+            if n > 0 and abs(n * dt - period) < 1e-9 * period:
+                h = human.ssls_many(np.arange(n) * dt)
+                self.a, self.b, self.radius = np.ascontiguousarray(h.a), np.ascontiguousarray(h.b), h.radius
+                self.n = n
+
+    def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.n:
+            i = k % self.n
+            return self.a[i], self.b[i], self.radius
+        h = self.human.ssls(t)
+        return h.a, h.b, h.radius
+
+
 def _rms(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
@@ -134,10 +161,11 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     solve_times: list[float] = []
     done_t = math.nan
     has_pose = hasattr(human, "pose")
+    table = _HumanTable(human, dt)
     for k in range(n_max):
         t = k * dt
-        h = human.ssls(t)
-        obs = HumanObservation(h.a, h.b, h.radius, t)
+        h_a, h_b, h_r = table.at(k, t)
+        obs = HumanObservation(h_a, h_b, h_r, t)
         seen = human_filter(t, obs) if human_filter is not None else obs
         q_meas = plant.q
         out = sup.update(t, seen, q_meas)
@@ -156,8 +184,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         # True clearance between the robot's and the person's SSL surfaces.
         pts = chain.point_kinematics(plant.q, zero_qd)[0] if chain is not None else frame_points(robot, data, plant.q)
         a_r, b_r = ssl_segments(robot, pts)
-        d = pairwise_distances(a_r, b_r, h.a, h.b)
-        clear = float(np.min(d - r_v[:, None] - h.radius[None, :]))
+        d = pairwise_distances(a_r, b_r, h_a, h_b)
+        clear = float(np.min(d - r_v[:, None] - h_r[None, :]))
         moving = dg.state in MOVING_STATES and float(np.max(np.abs(plant.qd))) > 1e-6
         if moving:
             min_clear_moving = min(min_clear_moving, clear)

@@ -24,6 +24,11 @@ class Stop(ABC):
     def joint_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at absolute times ``t`` (shape (T,)), each (T, nq); held at rest after."""
 
+    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at one time (subclasses provide a faster path)."""
+        q, qd, qdd = self.joint_state(np.array([t]))
+        return q[0], qd[0], qdd[0]
+
     @abstractmethod
     def coulomb_sign(self, t: np.ndarray) -> np.ndarray:
         """sign(qd) for the Coulomb term, (T, nq); at and after the end, the sign of the

@@ -49,6 +49,12 @@ class PathConsistentStop(Stop):
         self.t_start = law.t_start
         self.t_s = law.t_s
 
+    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
+        g, gd, gdd = self.law.state(t)
+        q, dq, ddq = self.pd.path.state(g)
+        return q, dq * gd, dq * gdd + ddq * (gd * gd)
+
     def joint_state(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         g, gd, gdd = self.law.evaluate(t)

@@ -24,6 +24,7 @@ from safestop.robot.model import RobotModel
 from safestop.stops import _quintic_kernel
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
+from safestop.stops.path_consistent import _instants
 
 
 def quintic_coefficients(qd0: np.ndarray, qdd0: np.ndarray, t_s: float) -> np.ndarray:
@@ -74,6 +75,21 @@ class QuinticStop(Stop):
     @cached_property
     def _final_sign(self) -> np.ndarray:
         return _final_sign(self.qd0, self.qdd0, self.coeffs, self.t_s)
+
+    @cached_property
+    def _poly(self) -> np.ndarray:
+        """Coefficients of q(tau), lowest order first, (6, nq)."""
+        c3, c4, c5 = self.coeffs
+        return np.array([self.q0, self.qd0, 0.5 * self.qdd0, c3, c4, c5])
+
+    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
+        tau = min(max(t - self.t_start, 0.0), self.t_s)
+        c0, c1, c2, c3, c4, c5 = self._poly
+        q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+        qd = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
+        qdd = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
+        return q, qd, qdd
 
     def joint_state(self, t):
         tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)[:, None]
@@ -127,6 +143,19 @@ def simpson(values: np.ndarray, length: float) -> np.ndarray:
     return (length / (n - 1) / 3.0) * np.tensordot(w, values, axes=1)
 
 
+_COARSE: dict[tuple, np.ndarray] = {}
+
+
+def _coarse(grid: np.ndarray) -> np.ndarray:
+    """Every 4th point of the solver's scan grid and its last point (cached per grid)."""
+    key = (grid.size, float(grid[0]), float(grid[-1]))
+    out = _COARSE.get(key)
+    if out is None:
+        out = np.unique(np.concatenate([grid[::4], grid[-1:]]))
+        _COARSE[key] = out
+    return out
+
+
 class QuinticStopProblem(StopProblem):
     """Problem (5)-(6) for approach (2) from the joint state at t*."""
 
@@ -140,7 +169,7 @@ class QuinticStopProblem(StopProblem):
         self.gamma_at_start = float(gamma_at_start)
         self.chain = chain
         self._data = data if data is not None else robot.create_data()
-        self._u = np.linspace(0.0, 1.0, constraints.n_instants)
+        self._u = _instants(constraints.n_instants)
 
     def stop(self, t_s: float) -> QuinticStop:
         return QuinticStop(self.robot, self.t_start, self.q0, self.qd0, self.qdd0, t_s, self.gamma_at_start,
@@ -191,8 +220,9 @@ class QuinticStopProblem(StopProblem):
         continuous in t_s, so this needs far fewer tests than bisection alone.
         """
         if self.chain is not None and _quintic_kernel.first_feasible is not None:
-            # Fused compiled search: one instant at a time, stopping at the first violation.
-            grid = np.unique(np.concatenate([grid[::2], grid[-1:]]))
+            # Fused compiled search, stopping each test at the first violated block of instants;
+            # a coarse scan (the warm-started refinement is cheap, each scan test is not).
+            grid = _coarse(grid)
             return _quintic_kernel.first_feasible(self.chain, self.q0, self.qd0, self.qdd0,
                                                   self.constraints.tau_max, self.constraints.qdd_max,
                                                   self._u, grid, tol, hint or 0.0)

@@ -310,8 +310,8 @@ class Supervisor:
 
     def _command(self, t: float) -> Command:
         if self.state is State.STOPPING:
-            q, qd, qdd = self.stop.joint_state(np.array([t]))
-            return Command(q[0], qd[0], qdd[0], float("nan") if self.stop.approach == "quintic"
+            q, qd, qdd = self.stop.state_at(t)
+            return Command(q, qd, qdd, float("nan") if self.stop.approach == "quintic"
                            else float(self.stop.law.state(t)[0]))
         if self.state in (State.STOPPED, State.DONE):
             n = self.robot.nq
