@@ -102,6 +102,7 @@ class SimulationConfig(_Strict):
     kp: float = Field(1600.0, gt=0)
     kd: float = Field(80.0, gt=0)
     verify_stops: bool = True
+    optimal_reference_every: int = Field(10, ge=0)
 
 
 class StudyConfig(_Strict):
@@ -109,13 +110,15 @@ class StudyConfig(_Strict):
 
     n_simulations: int = Field(100, ge=1)
     first_seed: int = Field(0, ge=0)
-    approaches: tuple[Literal["path_consistent", "quintic"], ...] = ("path_consistent", "quintic")
+    approaches: tuple[Literal["path_consistent", "quintic", "time_optimal", "time_optimal_smooth"], ...] = (
+        "path_consistent", "quintic", "time_optimal")
     constraint_sets: tuple[Literal["paper", "franka"], ...] = ("paper", "franka")
 
     @field_validator("approaches", "constraint_sets", mode="before")
     @classmethod
     def _aliases(cls, v):
-        alias = {"1": "path_consistent", "2": "quintic", 1: "path_consistent", 2: "quintic"}
+        alias = {"1": "path_consistent", "2": "quintic", "3": "time_optimal", "3s": "time_optimal_smooth",
+                 1: "path_consistent", 2: "quintic", 3: "time_optimal"}
         if isinstance(v, (list, tuple)):
             if len(v) == 0:
                 raise ValueError("must name at least one")

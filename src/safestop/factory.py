@@ -55,4 +55,5 @@ def make_solver_from(cfg: Config, name: str | None = None):
 def make_options(cfg: Config) -> SimulationOptions:
     s = cfg.simulation
     return SimulationOptions(time_cap=s.time_cap, ideal_tracking=s.ideal_tracking,
-                             gains=ControllerGains(s.kp, s.kd), verify_stops=s.verify_stops)
+                             gains=ControllerGains(s.kp, s.kd), verify_stops=s.verify_stops,
+                             optimal_reference_every=s.optimal_reference_every)

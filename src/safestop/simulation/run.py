@@ -54,6 +54,9 @@ class SimulationOptions:
         Verify every executed stop at 0.1 ms.
     record
         Keep the per-cycle time series.
+    optimal_reference_every
+        Every this many safety checks, also compute the time-optimal stop from the same
+        state and record the ratio of the approach's t_s to it (0: never).
     """
 
     time_cap: float = 120.0
@@ -62,6 +65,7 @@ class SimulationOptions:
     gains: ControllerGains = field(default_factory=ControllerGains)
     verify_stops: bool = True
     record: bool = True
+    optimal_reference_every: int = 10
 
 
 @dataclass
@@ -136,7 +140,11 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     zero_qd = np.zeros(robot.nq)
     pd = pd if pd is not None else PathDynamics(robot, path, chain=chain)
     planner = make_planner(approach, pd, constraints, chain=chain)
-    sup = Supervisor(pd, planner, solver, settings)
+    reference = None
+    if options.optimal_reference_every > 0 and planner.name != "time_optimal":
+        reference = make_planner("time_optimal", pd, constraints)
+    sup = Supervisor(pd, planner, solver, settings, reference=reference,
+                     reference_every=options.optimal_reference_every)
     dt = settings.period
     n_max = int(round(options.time_cap / dt)) + 1
     q0 = path.q(0.0)
@@ -259,6 +267,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "worst_path_deviation_tcp": float(worst_dev_c) if sup.n_stops else 0.0,
         "worst_start_jump": float(worst_jump),
         "median_solve_us": float(np.median(solve_times) * 1e6) if solve_times else float("nan"),
+        "ts_ratio_to_optimal_median": float(np.median(sup.ts_ratios)) if sup.ts_ratios else float("nan"),
+        "ts_ratio_to_optimal_min": float(np.min(sup.ts_ratios)) if sup.ts_ratios else float("nan"),
+        "optimal_fallbacks": int(sup.n_fallbacks),
         "cycles": int(k + 1),
         "wall_seconds": float(wall),
         "verify_seconds": float(time.perf_counter() - wall0 - wall),

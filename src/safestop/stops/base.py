@@ -24,6 +24,10 @@ class Stop(ABC):
     def joint_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at absolute times ``t`` (shape (T,)), each (T, nq); held at rest after."""
 
+    def path_gamma(self, t: float) -> float:
+        """The path parameter at ``t`` (NaN for a stop that leaves the path)."""
+        return float("nan")
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at one time (subclasses provide a faster path)."""
         q, qd, qdd = self.joint_state(np.array([t]))
@@ -42,6 +46,11 @@ class Stop(ABC):
     @abstractmethod
     def final_configuration(self) -> np.ndarray:
         """Where the robot comes to rest."""
+
+    @property
+    @abstractmethod
+    def gamma_start(self) -> float:
+        """The path parameter at t*, where the stop begins."""
 
     @property
     @abstractmethod

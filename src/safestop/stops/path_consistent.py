@@ -49,6 +49,9 @@ class PathConsistentStop(Stop):
         self.t_start = law.t_start
         self.t_s = law.t_s
 
+    def path_gamma(self, t: float) -> float:
+        return float(self.law.state(t)[0])
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
         g, gd, gdd = self.law.state(t)
@@ -90,6 +93,10 @@ class PathConsistentStop(Stop):
     @property
     def final_configuration(self) -> np.ndarray:
         return self.pd.path.q(self.law.gamma_end)
+
+    @property
+    def gamma_start(self) -> float:
+        return float(self.law.gamma0)
 
     @property
     def resume_gamma(self) -> float:

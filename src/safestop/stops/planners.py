@@ -15,6 +15,7 @@ from safestop.stops.base import StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.path_consistent import PathConsistentStopProblem, check_path_state
 from safestop.stops.quintic import QuinticStopProblem
+from safestop.stops.time_optimal import TimeOptimalStopProblem
 
 
 def default_chain(robot):
@@ -72,8 +73,27 @@ class QuinticPlanner(StopPlanner):
                                   gamma, chain=self.chain, data=self._data)
 
 
-APPROACHES = {"path_consistent": PathConsistentPlanner, "quintic": QuinticPlanner}
-APPROACH_ALIASES = {"1": "path_consistent", "2": "quintic"}
+class TimeOptimalPlanner(StopPlanner):
+    """Approach (3): time-optimal braking along the path (torque and set limits only)."""
+
+    name = "time_optimal"
+    smooth = False
+
+    def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
+        return TimeOptimalStopProblem(self.pd, self.constraints, t_start, gamma, gamma_dot, gamma_ddot,
+                                      smooth=self.smooth)
+
+
+class SmoothTimeOptimalPlanner(TimeOptimalPlanner):
+    """Approach (3), smooth: time-optimal braking with the joint torque-rate limits."""
+
+    name = "time_optimal_smooth"
+    smooth = True
+
+
+APPROACHES = {"path_consistent": PathConsistentPlanner, "quintic": QuinticPlanner,
+              "time_optimal": TimeOptimalPlanner, "time_optimal_smooth": SmoothTimeOptimalPlanner}
+APPROACH_ALIASES = {"1": "path_consistent", "2": "quintic", "3": "time_optimal", "3s": "time_optimal_smooth"}
 
 
 def approach_name(name: str) -> str:
@@ -81,7 +101,7 @@ def approach_name(name: str) -> str:
     canon = APPROACH_ALIASES.get(str(name), str(name))
     if canon not in APPROACHES:
         raise ValueError(
-            f"approach must be one of {sorted(APPROACHES)} (or 1, 2), got {name!r}"
+            f"approach must be one of {sorted(APPROACHES)} (or 1, 2, 3, 3s), got {name!r}"
         )
     return canon
 
@@ -94,5 +114,5 @@ def make_planner(name: str, pd: PathDynamics, constraints: ConstraintSet, **kw) 
     return cls(pd, constraints)
 
 
-__all__ = ["APPROACHES", "PathConsistentPlanner", "QuinticPlanner", "StopPlanner", "approach_name",
-           "make_planner"]
+__all__ = ["APPROACHES", "PathConsistentPlanner", "QuinticPlanner", "SmoothTimeOptimalPlanner", "StopPlanner",
+           "TimeOptimalPlanner", "approach_name", "make_planner"]

@@ -128,6 +128,10 @@ class QuinticStop(Stop):
         return self.q0.copy()
 
     @property
+    def gamma_start(self) -> float:
+        return self.gamma_at_start
+
+    @property
     def resume_gamma(self) -> float:
         return self.gamma_at_start
 

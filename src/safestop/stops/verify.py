@@ -160,7 +160,7 @@ def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path:
     dev_j = dev_c = float("nan")
     if path_deviation:
         if gamma_window is None:
-            g0 = stop.resume_gamma if stop.approach == "quintic" else float(stop.law.gamma0)
+            g0 = stop.gamma_start
             # Where the stop can be: the path ahead of the start by at most its own length
             # at the starting speed, and a margin behind.
             g1 = abs(stop.resume_gamma - g0)

@@ -128,7 +128,7 @@ def _validated(df: pd.DataFrame, required: Iterable[str], what: str) -> pd.DataF
             out[col] = out[col].astype(str)
         elif col == "completed":
             out[col] = _as_bool(out[col])
-        elif col in required or col.startswith(("rms_", "worst_", "min_", "median_")):
+        elif col in required or col.startswith(("rms_", "worst_", "min_", "median_", "ts_ratio")):
             # An infinite minimum clearance means "never moved": no data, not a huge distance.
             out[col] = pd.to_numeric(out[col], errors="coerce").replace([np.inf, -np.inf], np.nan)
     return out
@@ -399,6 +399,8 @@ EXTRAS_COLUMNS: dict[str, str] = {
     "infeasible cycles": "sum over simulations of cycles the solver flagged infeasible",
     "saturated cycles": "sum over simulations of cycles with torque saturation in the plant",
     "rejection rate": "mean over seeds of rejected / (rejected + 1) trajectory candidates",
+    "t_s / t_s,opt (median)": "median over simulations of each run's median ratio of t_s to the time-optimal t_s",
+    "t_s / t_s,opt (min)": "min over simulations of the smallest such ratio (below 1 would be an infeasible stop)",
 }
 
 
@@ -473,6 +475,11 @@ def extras_table(df: pd.DataFrame) -> pd.DataFrame:
                 "infeasible cycles": _agg(runs["infeasible_cycles"], "sum"),
                 "saturated cycles": _agg(runs["saturated_cycles"], "sum"),
                 "rejection rate": float(np.mean(per_seed / (per_seed + 1.0))) if per_seed.size else math.nan,
+                # Optional columns (older studies lack them): t_s against the time-optimal stop.
+                "t_s / t_s,opt (median)": (_agg(runs["ts_ratio_to_optimal_median"], "median")
+                                           if "ts_ratio_to_optimal_median" in runs else math.nan),
+                "t_s / t_s,opt (min)": (_agg(runs["ts_ratio_to_optimal_min"], "min")
+                                        if "ts_ratio_to_optimal_min" in runs else math.nan),
             }
     out = pd.DataFrame.from_dict(records, orient="index")
     out.index = pd.MultiIndex.from_tuples(out.index, names=["constraints", "approach"])
@@ -491,6 +498,8 @@ _EXTRAS_FORMATS: dict[str, str] = {
     "infeasible cycles": "{:.0f}",
     "saturated cycles": "{:.0f}",
     "rejection rate": "{:.3f}",
+    "t_s / t_s,opt (median)": "{:.2f}",
+    "t_s / t_s,opt (min)": "{:.3f}",
 }
 
 

@@ -152,10 +152,14 @@ class Supervisor:
         Supervisor timing.
     t_prev0
         Initial t_s,prev (the upper bound by default).
+    reference
+        Optional planner (the time-optimal one) solved from the same state every
+        ``reference_every`` checks; the ratios t_s / t_s,opt are kept in :attr:`ts_ratios`.
     """
 
     def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
-                 settings: SupervisorSettings | None = None, t_prev0: float | None = None) -> None:
+                 settings: SupervisorSettings | None = None, t_prev0: float | None = None,
+                 reference: StopPlanner | None = None, reference_every: int = 10) -> None:
         self.pd = pd
         self.path = pd.path
         self.robot = pd.robot
@@ -170,6 +174,11 @@ class Supervisor:
         self.n_stops = 0
         self.n_flagged = 0
         self.stops: list[Stop] = []
+        self.reference = reference
+        self.reference_every = max(int(reference_every), 1)
+        self.ts_ratios: list[float] = []
+        self.n_fallbacks = 0
+        self._n_checks = 0
         self._last: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
@@ -279,6 +288,15 @@ class Supervisor:
         self.t_prev = res.t_s
         if res.flagged:
             self.n_flagged += 1
+        if getattr(problem, "fallback", None) is not None:
+            self.n_fallbacks += 1
+        self._n_checks += 1
+        if self.reference is not None and self._n_checks % self.reference_every == 0 and gd > 0.0:
+            ref = self.reference.problem(t_star, g, gd, gdd)
+            t_opt = ref.t_opt
+            # Only where the bound t_min does not decide the approach's t_s.
+            if t_opt > 0.0 and res.t_s > self.solver.settings.t_min * (1 + 1e-9) and not res.flagged:
+                self.ts_ratios.append(res.t_s / t_opt)
         stop = problem.stop(res.t_s)
         s_r = self.pd.swept_distance(g0, g)
         s_s = stop.stopping_distance()
@@ -311,8 +329,7 @@ class Supervisor:
     def _command(self, t: float) -> Command:
         if self.state is State.STOPPING:
             q, qd, qdd = self.stop.state_at(t)
-            return Command(q, qd, qdd, float("nan") if self.stop.approach == "quintic"
-                           else float(self.stop.law.state(t)[0]))
+            return Command(q, qd, qdd, self.stop.path_gamma(t))
         if self.state in (State.STOPPED, State.DONE):
             n = self.robot.nq
             return Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), self._rest_gamma)

@@ -1,0 +1,340 @@
+"""Approach (3): the time-optimal stop along the path, and its smooth (torque-rate) variant.
+
+From the path state (gamma, gamma_dot) at t*, the robot brakes along q(gamma) as hard as the
+constraint set allows at every instant. With x = gamma_dot and the path dynamics of
+:class:`~safestop.paths.path_dynamics.PathDynamics`, joint i imposes
+
+    -tau_max,i <= a_i(gamma) gamma_ddot + b_i x^2 + c_i + F_v,i q'_i x + f_c,i sign(q'_i x) <= tau_max,i
+    -qdd_max,i <= q'_i gamma_ddot + q''_i x^2 <= qdd_max,i                      (``franka`` set)
+
+so gamma_ddot must lie in [L(gamma, x), U(gamma, x)], the intersection of one interval per
+joint and constraint. The braking law follows gamma_ddot = L, the most negative admissible
+acceleration: the lower boundary integral curve of time-optimal path parameterisation
+(Bobrow, Shin-McKay; TOPP-RA computes the same boundary by reachability). No admissible
+trajectory slows down faster, so none comes to rest sooner along the path. Where L > U
+somewhere on the way, no admissible deceleration exists: the state cannot be stopped on the
+path within the limits, and the problem says so.
+
+Integration: steps of constant acceleration, the acceleration being the less aggressive of L
+at the start of the step and at its predicted end, so the limits hold at both ends of every
+step (torques between the ends deviate by O(dt^2); the 0.1 ms verification measures it). A
+step changes the speed by at most ``dv`` (5 %) of itself, within [dt, 10 dt] (dt = 0.2 ms);
+the smooth variant uses fixed steps of dt.
+
+The smooth variant also bounds the rate of every joint torque, |d tau_i / dt| <= tau_dot_max,i
+(Franka: 1000 N m/s). The dominant term of d tau_i / dt is a_i gamma_dddot, so the path jerk is
+limited to J = margin * min_i tau_dot_max,i / |a_i|: the acceleration ramps from gamma_ddot(t*)
+(continuous at t*) towards L at rate J, and near rest it ramps back to zero so that it reaches
+zero together with the speed (switching when x <= gamma_ddot^2 / (2 J)).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.stops.base import Stop, StopProblem
+from safestop.stops.constraints import ConstraintSet
+from safestop.stops.path_consistent import PathConsistentStopProblem, check_path_state
+
+#: Outcome codes of the braking integration.
+STOPPED, INADMISSIBLE, TOO_LONG, PATH_END = 0, 1, 2, 3
+STATUS_TEXT = {STOPPED: "stopped", INADMISSIBLE: "no admissible deceleration", TOO_LONG: "not at rest in time",
+               PATH_END: "reached the end of the path"}
+
+try:  # pragma: no cover - exercised when numba is installed
+    if os.environ.get("SAFESTOP_NO_NUMBA"):
+        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
+    from numba import njit
+except ImportError:  # pragma: no cover
+    def njit(*args, **kwargs):  # the same code, interpreted (slow but identical)
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+
+@njit(cache=True)
+def _bounds(g, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max):
+    """(L, U, J): admissible path acceleration interval at (gamma, gamma_dot), and jerk bound."""
+    n_nodes = A.shape[0]
+    xx = min(max(g, 0.0), 1.0) / h
+    i = min(int(xx), n_nodes - 2)
+    f = xx - i
+    lo = -math.inf
+    hi = math.inf
+    jmax = math.inf
+    x2 = x * x
+    sx = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 1.0)  # at rest: the sign of the motion just ended
+    for m in range(A.shape[1]):
+        a = A[i, m] + f * (A[i + 1, m] - A[i, m])
+        b = B[i, m] + f * (B[i + 1, m] - B[i, m])
+        c = C[i, m] + f * (C[i + 1, m] - C[i, m])
+        dq = DQ[i, m] + f * (DQ[i + 1, m] - DQ[i, m])
+        sdq = 1.0 if dq > 0.0 else (-1.0 if dq < 0.0 else 0.0)
+        r = b * x2 + c + FV[m] * dq * x + FC[m] * sdq * sx
+        tm = tau_max[m]
+        if abs(a) > 1e-12:
+            l1 = (-tm - r) / a
+            u1 = (tm - r) / a
+            if a < 0.0:
+                l1, u1 = u1, l1
+            lo = max(lo, l1)
+            hi = min(hi, u1)
+            if tau_dot_max[m] != math.inf:
+                jmax = min(jmax, tau_dot_max[m] / abs(a))
+        elif abs(r) > tm:
+            return 1.0, -1.0, jmax  # no s_ddot can help: inadmissible
+        qm = qdd_max[m]
+        if qm != math.inf:
+            ddq = DDQ[i, m] + f * (DDQ[i + 1, m] - DDQ[i, m])
+            rr = ddq * x2
+            if abs(dq) > 1e-12:
+                l1 = (-qm - rr) / dq
+                u1 = (qm - rr) / dq
+                if dq < 0.0:
+                    l1, u1 = u1, l1
+                lo = max(lo, l1)
+                hi = min(hi, u1)
+            elif abs(rr) > qm:
+                return 1.0, -1.0, jmax
+    return lo, hi, jmax
+
+
+@njit(cache=True)
+def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, smooth, margin,
+           dt_min, dv, t_max, out_s, out_x, out_a, out_j, out_dt):
+    """Integrate the braking law; returns (steps, status, gamma where it failed).
+
+    Step k starts at (out_s, out_x, out_a) and lasts out_dt with constant jerk out_j (zero
+    for the bang-bang law, whose acceleration is constant per step).
+    """
+    s = g0
+    x = x0
+    acc = acc0
+    n = 0
+    cap = out_s.shape[0]
+    t = 0.0
+    ending = False
+    while True:
+        if n >= cap or t >= t_max:
+            return n, 2, s
+        lo, hi, jmax = _bounds(s, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max)
+        if lo > hi:
+            return n, 1, s
+        if smooth:
+            dt = dt_min
+            jm = margin * jmax
+            if not ending and acc < 0.0 and x <= acc * acc / (2.0 * jm):
+                ending = True
+            if ending:
+                a_end = min(acc + jm * dt, 0.0)
+            else:
+                a_end = acc - jm * dt
+            # The torque limits come first: the rate bound yields where L moves faster than J.
+            a_end = min(max(a_end, lo), hi)
+            a0 = acc
+            jerk = (a_end - a0) / dt
+        else:
+            # Step: the speed may change by at most ``dv`` of itself, between dt and 10 dt.
+            dt = dt_min
+            if lo < 0.0:
+                dt = min(max(dv * x / (-lo), dt_min), 10.0 * dt_min)
+            # Predict the end of the step with L at its start, then take the gentler of the two.
+            a = lo
+            xp = x + lo * dt
+            if xp > 0.0:
+                sp = s + x * dt + 0.5 * lo * dt * dt
+                lp, hp, _ = _bounds(sp, xp, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max)
+                if lp <= hp:
+                    a = max(lo, lp)
+            a0 = a
+            a_end = a
+            jerk = 0.0
+        # Speed at the end of the step; if it reaches zero inside, end the stop there.
+        step = dt
+        done = False
+        x_end = x + a0 * dt + 0.5 * jerk * dt * dt
+        if x_end <= 0.0:
+            # Smallest positive root of x + a0 r + jerk r^2 / 2 = 0.
+            if jerk == 0.0:
+                step = x / (-a0) if a0 < 0.0 else dt
+            else:
+                disc = a0 * a0 - 2.0 * jerk * x
+                disc = max(disc, 0.0)
+                r1 = (-a0 - math.sqrt(disc)) / jerk
+                r2 = (-a0 + math.sqrt(disc)) / jerk
+                step = dt
+                if 0.0 < r1 <= dt:
+                    step = r1
+                if 0.0 < r2 <= dt and r2 < step:
+                    step = r2
+            step = min(max(step, 0.0), dt)
+            done = True
+        elif smooth and ending and a_end >= 0.0:
+            done = True  # acceleration back at zero together with a (numerically) zero speed
+        s_new = s + x * step + 0.5 * a0 * step * step + jerk * step * step * step / 6.0
+        out_s[n] = s
+        out_x[n] = x
+        out_a[n] = a0
+        out_j[n] = jerk
+        out_dt[n] = step
+        n += 1
+        t += step
+        if s_new >= 1.0:
+            return n, 3, 1.0
+        s = s_new
+        x = 0.0 if done else x + a0 * step + 0.5 * jerk * step * step
+        acc = a0 + jerk * step
+        if done or x <= 0.0:
+            return n, 0, s
+
+
+class TimeOptimalStop(Stop):
+    """A braking law along the path given as steps of constant path acceleration."""
+
+    def __init__(self, pd: PathDynamics, t_start: float, s: np.ndarray, x: np.ndarray, a: np.ndarray,
+                 j: np.ndarray, dt: np.ndarray, approach: str) -> None:
+        self.pd = pd
+        self.approach = approach
+        self.t_start = float(t_start)
+        self._s, self._x, self._a, self._j, self._dt = s, x, a, j, dt
+        self._t = np.concatenate([[0.0], np.cumsum(dt)])
+        self.t_s = float(self._t[-1])
+        k, d = len(s) - 1, dt[-1]
+        self.gamma_end = float(s[k] + x[k] * d + 0.5 * a[k] * d * d + j[k] * d**3 / 6.0)
+        self.gamma0 = float(s[0])
+
+    def _path_state(self, t: np.ndarray):
+        tau = np.clip(np.asarray(t, dtype=float) - self.t_start, 0.0, self.t_s)
+        k = np.clip(np.searchsorted(self._t, tau, side="right") - 1, 0, len(self._s) - 1)
+        r = tau - self._t[k]
+        a, j = self._a[k], self._j[k]
+        g = self._s[k] + r * (self._x[k] + r * (0.5 * a + r * j / 6.0))
+        gd = np.maximum(self._x[k] + r * (a + 0.5 * j * r), 0.0)
+        gdd = a + j * r
+        after = np.asarray(t, dtype=float) > self.t_start + self.t_s
+        return g, np.where(tau >= self.t_s, 0.0, gd), np.where(after, 0.0, gdd)
+
+    def joint_state(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        g, gd, gdd = self._path_state(t)
+        path = self.pd.path
+        dq = path.dq(g)
+        return path.q(g), dq * gd[:, None], dq * gdd[:, None] + path.ddq(g) * (gd * gd)[:, None]
+
+    def state_at(self, t: float):
+        g, gd, gdd = self.path_state(t)
+        q, dq, ddq = self.pd.path.state(g)
+        return q, dq * gd, dq * gdd + ddq * gd * gd
+
+    def path_gamma(self, t: float) -> float:
+        return self.path_state(t)[0]
+
+    def path_state(self, t: float) -> tuple[float, float, float]:
+        g, gd, gdd = self._path_state(np.array([t]))
+        return float(g[0]), float(gd[0]), float(gdd[0])
+
+    def coulomb_sign(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        g, _, _ = self._path_state(t)
+        return np.sign(self.pd.path.dq(g))  # the motion is forward until rest (the inside limit)
+
+    def stopping_distance(self) -> np.ndarray:
+        return self.pd.swept_distance(self.gamma0, self.gamma_end)
+
+    @property
+    def final_configuration(self) -> np.ndarray:
+        return self.pd.path.q(self.gamma_end)
+
+    @property
+    def gamma_start(self) -> float:
+        return self.gamma0
+
+    @property
+    def resume_gamma(self) -> float:
+        return float(np.clip(self.gamma_end, 0.0, 1.0))
+
+
+class TimeOptimalStopProblem(StopProblem):
+    """The braking of approach (3) as a stop problem: its only candidate is the optimum.
+
+    When no admissible deceleration exists on the way (or the robot is still moving at
+    ``t_max``), the problem falls back to the cubic stop of approach (1) and says so in
+    :attr:`fallback_reason`.
+    """
+
+    def __init__(self, pd: PathDynamics, constraints: ConstraintSet, t_start: float, gamma: float,
+                 gamma_dot: float, gamma_ddot: float, *, smooth: bool = False, dt: float = 2e-4, dv: float = 0.05,
+                 t_max: float = 2.0, tau_dot_max: np.ndarray | None = None, margin: float = 0.8) -> None:
+        check_path_state(gamma, gamma_dot, gamma_ddot, t_start)
+        self.pd = pd
+        self.constraints = constraints
+        self.t_start = float(t_start)
+        self.gamma, self.gamma_dot, self.gamma_ddot = float(gamma), float(gamma_dot), float(gamma_ddot)
+        self.smooth = bool(smooth)
+        if self.smooth and tau_dot_max is None:
+            tau_dot_max = pd.robot.limits.tau_dot_max
+        self.tau_dot_max = (np.full(pd.robot.nq, np.inf) if tau_dot_max is None
+                            else np.asarray(tau_dot_max, dtype=float))
+        self.margin = float(margin)
+        self.dt = float(dt)
+        self.dv = float(dv)
+        self.t_max = float(t_max)
+        cap = int(math.ceil(self.t_max / self.dt)) + 8
+        s, x, a, j, d = (np.empty(cap) for _ in range(5))
+        n, status, where = _brake(self.gamma, max(self.gamma_dot, 0.0), self.gamma_ddot, pd.h, pd.a, pd.b, pd.c,
+                                  pd.dq, pd.ddq, pd.fv, pd.fc, constraints.tau_max, constraints.qdd_max,
+                                  self.tau_dot_max, self.smooth, self.margin, self.dt, self.dv, self.t_max,
+                                  s, x, a, j, d)
+        self.status = int(status)
+        self.status_gamma = float(where)
+        name = "time_optimal_smooth" if self.smooth else "time_optimal"
+        if n == 0 or (self.gamma_dot <= 0.0 and not self.smooth):
+            s[0], x[0], a[0], j[0], d[0], n = self.gamma, 0.0, 0.0, 0.0, 0.0, 1
+            self.status = STOPPED if self.status != INADMISSIBLE else self.status
+        self.braking = TimeOptimalStop(pd, t_start, s[:n].copy(), x[:n].copy(), a[:n].copy(), j[:n].copy(),
+                                       d[:n].copy(), name)
+        self.fallback: PathConsistentStopProblem | None = None
+        self.fallback_reason = ""
+        if self.status not in (STOPPED, PATH_END):
+            self.fallback = PathConsistentStopProblem(pd, constraints, t_start, gamma, gamma_dot, gamma_ddot)
+            self.fallback_reason = (f"time-optimal braking: {STATUS_TEXT[self.status]} at gamma = "
+                                    f"{self.status_gamma:.4f}; fell back to the cubic stop")
+
+    @property
+    def t_opt(self) -> float:
+        """Duration of the braking law (NaN when it failed)."""
+        return self.braking.t_s if self.fallback is None else float("nan")
+
+    def ratios(self, t_s: float) -> np.ndarray:
+        if self.fallback is not None:
+            return self.fallback.ratios(t_s)
+        st = self.braking
+        t = st.t_start + np.concatenate([st._t[:-1], [st.t_s]])
+        q, qd, qdd = st.joint_state(t)
+        g, gd, gdd = st._path_state(t)
+        gdd[-1] = st._a[-1] + st._j[-1] * st._dt[-1]
+        tau = self.pd.torque(g, gd, gdd, np.ones_like(g))
+        r = np.abs(tau) / self.constraints.tau_max
+        if self.constraints.acceleration is not None:
+            r = np.concatenate([r, np.abs(self.pd.joint_acceleration(g, gd, gdd)) / self.constraints.qdd_max], 1)
+        return r
+
+    def violation(self, t_s: float) -> float:
+        # The braking law meets its constraints at its step ends by construction (up to
+        # round-off, hence the 1e-9 allowance), whatever t_s is asked about.
+        v = super().violation(t_s)
+        return min(v, 0.0) if self.fallback is None and v < 1e-9 else v
+
+    def first_feasible(self, grid, tol, hint=None):
+        if self.fallback is not None:
+            return self.fallback.first_feasible(grid, tol, hint)
+        return self.braking.t_s, True, 1
+
+    def stop(self, t_s: float) -> Stop:
+        if self.fallback is not None:
+            return self.fallback.stop(t_s)
+        return self.braking
