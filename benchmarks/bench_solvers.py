@@ -1,9 +1,11 @@
 """Stop-time solves as the supervisor calls them: once per cycle, t_s,prev known.
 
-Median over states sampled every 10 ms along real nominal trajectories (seeds 0-2), for
-approach (1) and (2), both constraint sets, the exact solver (compiled kernel and NumPy
-reference) and the SQP-10 baseline side by side; plus one whole safety check (solve, every
-r_SZ, the 4 x 6 distances) for approach (1).
+Median over states spread along real nominal trajectories (seeds 0, 1, ...), each solve
+warm-started with the t_s of the previous state, for approaches (1) and (2), both constraint
+sets, the exact solver (compiled kernel and NumPy reference) and the SQP-10 baseline side by
+side; the time-optimal stop of approach (3) (and its smooth variant), whose whole cost is the
+integration of the braking law; and one whole safety check (solve, every r_SZ, the 4 x 6
+distances) for approach (1).
 
     python benchmarks/bench_solvers.py [--states N]
 """
@@ -49,7 +51,7 @@ def main() -> None:
     pds = [PathDynamics(robot, gen.sample(s).path) for s in range(args.seeds)]
     for cs_name in ("paper", "franka"):
         cs = constraint_set(cs_name, robot)
-        for approach in ("path_consistent", "quintic"):
+        for approach in ("path_consistent", "quintic", "time_optimal", "time_optimal_smooth"):
             res = {"exact": [], "numpy": [], "sqp10": []}
             ts = {"exact": [], "sqp10": []}
             for pd in pds:
@@ -61,6 +63,13 @@ def main() -> None:
                     us, r = timed(lambda p=p, tp=t_prev: exact.solve(p, tp), 5)
                     res["exact"].append(us)
                     ts["exact"].append(r.t_s)
+                    if approach.startswith("time_optimal"):
+                        # No search: building the problem integrates the braking law.
+                        us, _ = timed(lambda pl=planner, g=g, gd=gd, gdd=gdd: exact.solve(pl.problem(0.0, g, gd, gdd),
+                                                                                         2.0), 5)
+                        res["exact"][-1] = us
+                        t_prev = r.t_s
+                        continue
                     if approach == "path_consistent":
                         pn = PathConsistentStopProblem(pd, cs, 0.0, g, gd, gdd, use_kernel=False)
                         res["numpy"].append(timed(lambda pn=pn, tp=t_prev: exact.solve(pn, tp))[0])
@@ -68,17 +77,18 @@ def main() -> None:
                     res["sqp10"].append(us)
                     ts["sqp10"].append(r2.t_s if not r2.flagged else np.nan)
                     t_prev = r.t_s
-            e, s_ = np.array(ts["exact"]), np.array(ts["sqp10"])
+            e, s_ = np.array(ts["exact"]), np.array(ts["sqp10"] or [np.nan] * len(ts["exact"]))
             ok = np.isfinite(s_)
             rows.append((cs_name, approach, np.median(res["exact"]),
-                         np.median(res["numpy"]) if res["numpy"] else np.nan, np.median(res["sqp10"]),
-                         np.median(res["sqp10"]) / np.median(res["exact"]),
+                         np.median(res["numpy"]) if res["numpy"] else np.nan,
+                         np.median(res["sqp10"]) if res["sqp10"] else np.nan,
+                         np.median(res["sqp10"]) / np.median(res["exact"]) if res["sqp10"] else np.nan,
                          np.median(np.abs(s_[ok] - e[ok]) / e[ok]) * 100 if ok.any() else np.nan,
                          100 * (1 - ok.mean()), np.median(e) * 1e3))
-    print(f"{'set':7s} {'approach':16s} {'exact[us]':>10s} {'numpy[us]':>10s} {'sqp10[us]':>10s} "
+    print(f"{'set':7s} {'approach':20s} {'exact[us]':>10s} {'numpy[us]':>10s} {'sqp10[us]':>10s} "
           f"{'ratio':>7s} {'|dt|sqp%':>9s} {'sqp-fail%':>9s} {'t_s[ms]':>8s}")
     for r in rows:
-        print(f"{r[0]:7s} {r[1]:16s} {r[2]:10.1f} {r[3]:10.1f} {r[4]:10.1f} {r[5]:7.1f} {r[6]:9.3f} "
+        print(f"{r[0]:7s} {r[1]:20s} {r[2]:10.1f} {r[3]:10.1f} {r[4]:10.1f} {r[5]:7.1f} {r[6]:9.3f} "
               f"{r[7]:9.1f} {r[8]:8.1f}")
 
     # One whole safety check of approach (1): solve + every r_SZ + 4 x 6 distances.

@@ -152,3 +152,13 @@ def test_toppra_agrees_on_where_the_braking_comes_to_rest(sample):
     travel = g_end - g0
     assert feasible(g0 + travel * 1.02)
     assert not feasible(g0 + travel * 0.9)
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_braking_at_a_waypoint_where_no_joint_moves_ends_at_once(path_dynamics, panda, smooth):
+    cs = constraint_set("paper", panda)
+    p = TimeOptimalStopProblem(path_dynamics, cs, 0.0, 0.2, 0.1, 0.0, smooth=smooth)
+    stop = p.braking
+    assert np.isfinite(stop.t_s) and np.isfinite(stop.gamma_end)
+    assert stop.gamma_end == pytest.approx(0.2, abs=1e-3)
+    assert np.all(np.isfinite(p.ratios(0.1)))

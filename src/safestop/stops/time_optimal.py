@@ -124,6 +124,15 @@ def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_
         lo, hi, jmax = _bounds(s, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max)
         if lo > hi:
             return n, 1, s
+        if lo == -math.inf:
+            # No joint moves with the path here (q' = 0, e.g. at a waypoint): the robot is at
+            # rest whatever gamma_dot is, so the stop ends now.
+            out_s[n] = s
+            out_x[n] = x
+            out_a[n] = 0.0
+            out_j[n] = 0.0
+            out_dt[n] = 0.0
+            return n + 1, 0, s
         if smooth:
             dt = dt_min
             jm = margin * jmax
