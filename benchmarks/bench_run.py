@@ -33,9 +33,9 @@ def main() -> None:
     cfg = default_config()
     robot = make_robot(cfg)
     gen = make_generator(cfg, robot)
-    print(f"{'approach':16s} {'seed':>4s} {'sim[s]':>7s} {'wall[s]':>8s} {'x real':>7s} {'per 20 s':>9s} "
+    print(f"{'approach':16s} {'set':6s} {'seed':>4s} {'sim[s]':>7s} {'wall[s]':>8s} {'x real':>7s} {'per 20 s':>9s} "
           f"{'us/cycle':>9s} {'solve us':>9s}")
-    for approach in ("path_consistent", "quintic"):
+    for approach in ("path_consistent", "quintic", "time_optimal"):
         for seed in args.seeds:
             path = gen.sample(seed).path
             opts = make_options(cfg)
@@ -49,8 +49,8 @@ def main() -> None:
             wall = time.perf_counter() - t0
             s = res.summary
             sim = s["cycles"] * 1e-3
-            print(f"{approach:16s} {seed:4d} {sim:7.2f} {wall:8.2f} {sim / wall:7.1f} {wall / sim * 20:9.2f} "
-                  f"{wall / s['cycles'] * 1e6:9.1f} {s['median_solve_us']:9.1f}")
+            print(f"{approach:16s} {args.constraints:6s} {seed:4d} {sim:7.2f} {wall:8.2f} {sim / wall:7.1f} "
+                  f"{wall / sim * 20:9.2f} {wall / s['cycles'] * 1e6:9.1f} {s['median_solve_us']:9.1f}")
 
 
 if __name__ == "__main__":

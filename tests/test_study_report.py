@@ -133,7 +133,7 @@ def test_approach_order_puts_the_paper_approaches_first():
     assert approach_order(["zeta", "quintic", "time_optimal", "path_consistent"]) == [
         "path_consistent", "quintic", "time_optimal", "zeta"]
     tab = table1(_study(extra=("time_optimal", "bang_bang")), "paper")
-    assert list(tab.index) == ["path_consistent", "quintic", "bang_bang", "time_optimal"]
+    assert list(tab.index) == ["path_consistent", "quintic", "time_optimal", "bang_bang"]
     np.testing.assert_allclose(_cell(tab, "time_optimal", "t_s [ms]"), _stats([300, 320, 340]))
 
 
@@ -161,7 +161,7 @@ def test_table1_markdown_layout(study):
 
 def test_table1_markdown_third_approach():
     md = table1_markdown(_study(extra=("time_optimal",)), "franka", "exact")
-    assert "| ours time-optimal | 300 ± 20 |" in md
+    assert "| ours (3) time-optimal | 300 ± 20 |" in md
     assert "torque and joint-acceleration limits" in md
     assert md.count("| paper (") == 2
 

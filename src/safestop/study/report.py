@@ -60,8 +60,12 @@ PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
 #: The paper's names for its two approaches.
 PAPER_LABELS: dict[str, str] = {"path_consistent": "(1)", "quintic": "(2)"}
 
-_KNOWN_ORDER = ("path_consistent", "quintic")
-_DESCRIPTIONS = {"path_consistent": "path-consistent", "quintic": "quintic"}
+#: This project's approach (3), which the paper does not have.
+_OWN_LABELS: dict[str, str] = {"time_optimal": "(3)", "time_optimal_smooth": "(3s)"}
+
+_KNOWN_ORDER = ("path_consistent", "quintic", "time_optimal", "time_optimal_smooth")
+_DESCRIPTIONS = {"path_consistent": "path-consistent", "quintic": "quintic", "time_optimal": "time-optimal",
+                 "time_optimal_smooth": "time-optimal, smooth"}
 _CONSTRAINT_ORDER = ("paper", "franka")
 _CONSTRAINT_DESCRIPTIONS = {"paper": "torque limits only", "franka": "torque and joint-acceleration limits"}
 
@@ -179,12 +183,14 @@ def approach_label(name: str) -> str:
     """A short human label: ``"(1) path-consistent"``, ``"(2) quintic"``, else the name with dashes."""
     if name in PAPER_LABELS:
         return f"{PAPER_LABELS[name]} {_DESCRIPTIONS[name]}"
+    if name in _OWN_LABELS:
+        return f"{_OWN_LABELS[name]} {_DESCRIPTIONS[name]}"
     return name.replace("_", "-")
 
 
 def _tick_label(name: str, wrap: bool = True) -> str:
     # Unknown names are broken at underscores: a tick under a narrow box has little room.
-    return PAPER_LABELS.get(name, name.replace("_", "\n" if wrap else "-"))
+    return PAPER_LABELS.get(name, _OWN_LABELS.get(name, name.replace("_", "\n" if wrap else "-")))
 
 
 def _colors(approaches: Sequence[str]) -> dict[str, str]:

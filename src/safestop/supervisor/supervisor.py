@@ -15,6 +15,7 @@ States: ``moving`` (nominal law), ``reacting`` (t_r between detection and t*),
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -283,8 +284,11 @@ class Supervisor:
         if g >= 1.0:
             # The robot reaches the end of its path before t*: it will be at rest there.
             g, gd, gdd = 1.0, 0.0, 0.0
+        t_solve = time.perf_counter()
         problem = self.planner.problem(t_star, g, gd, gdd)
         res = self.solver.solve(problem, self.t_prev)
+        # Building the problem is part of the solve (approach 3 integrates its stop there).
+        solve_seconds = time.perf_counter() - t_solve
         self.t_prev = res.t_s
         if res.flagged:
             self.n_flagged += 1
@@ -310,7 +314,7 @@ class Supervisor:
                                    np.ascontiguousarray(human.b, dtype=float))
             test = danger_test(d, r_sz, np.asarray(human.radius, float), s_h)
             margin, dist, pair, danger = test.margin, test.distance, test.pair, test.danger
-        chk = _Check(res.t_s, stop, r_sz, s_h, margin, dist, pair, danger, res.flagged, res.seconds)
+        chk = _Check(res.t_s, stop, r_sz, s_h, margin, dist, pair, danger, res.flagged, solve_seconds)
         self._last = chk
         return chk
 
