@@ -9,19 +9,13 @@ implementation otherwise; the tests check that both agree.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from safestop.geometry.segment_distance import PARALLEL_TOLERANCE, pairwise_segment_distance
+from safestop.numba_support import optional_njit
 
 _kernel = None
-try:  # pragma: no cover - exercised when numba is installed
-    if os.environ.get("SAFESTOP_NO_NUMBA"):
-        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
-    from numba import njit
-except ImportError:  # pragma: no cover
-    njit = None
+njit = optional_njit()
 
 _PAR2 = float(PARALLEL_TOLERANCE**2)
 _FLOOR = float(np.finfo(np.float64).tiny) / PARALLEL_TOLERANCE**2

@@ -8,18 +8,14 @@ tests check that both agree to round-off. Set ``SAFESTOP_NO_NUMBA=1`` to disable
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
+from safestop.numba_support import optional_njit
+
 KERNEL = None
 
-try:  # pragma: no cover - exercised when numba is installed
-    if os.environ.get("SAFESTOP_NO_NUMBA"):
-        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
-    from numba import njit
-except ImportError:  # pragma: no cover
-    njit = None
+njit = optional_njit()
 
 
 if njit is not None:

@@ -4,21 +4,17 @@ instants of several candidate stop times in one call. Reference: :meth:`QuinticS
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
+
+from safestop.numba_support import optional_njit
 
 sample_states = None
 first_feasible = None
 violation = None
 stopping_distance = None
 
-try:  # pragma: no cover - exercised when numba is installed
-    if os.environ.get("SAFESTOP_NO_NUMBA"):
-        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
-    from numba import njit
-except ImportError:  # pragma: no cover
-    njit = None
+njit = optional_njit()
 
 if njit is not None:
 

@@ -31,10 +31,10 @@ zero together with the speed (switching when x <= gamma_ddot^2 / (2 J)).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
+from safestop.numba_support import njit_or_plain
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
@@ -45,18 +45,8 @@ STOPPED, INADMISSIBLE, TOO_LONG, PATH_END = 0, 1, 2, 3
 STATUS_TEXT = {STOPPED: "stopped", INADMISSIBLE: "no admissible deceleration", TOO_LONG: "not at rest in time",
                PATH_END: "reached the end of the path"}
 
-try:  # pragma: no cover - exercised when numba is installed
-    if os.environ.get("SAFESTOP_NO_NUMBA"):
-        raise ImportError("disabled by SAFESTOP_NO_NUMBA")
-    from numba import njit
-except ImportError:  # pragma: no cover
-    def njit(*args, **kwargs):  # the same code, interpreted (slow but identical)
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
 
-
-@njit(cache=True)
+@njit_or_plain(cache=True)
 def _bounds(g, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max):
     """(L, U, J): admissible path acceleration interval at (gamma, gamma_dot), and jerk bound."""
     n_nodes = A.shape[0]
@@ -103,7 +93,7 @@ def _bounds(g, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max):
     return lo, hi, jmax
 
 
-@njit(cache=True)
+@njit_or_plain(cache=True)
 def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, smooth, margin,
            dt_min, dv, t_max, out_s, out_x, out_a, out_j, out_dt):
     """Integrate the braking law; returns (steps, status, gamma where it failed).
