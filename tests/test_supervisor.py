@@ -90,7 +90,7 @@ def test_bad_human_data_stops_the_robot_and_records_why(supervisor, fault, reaso
 def test_stale_threshold_is_configurable(panda, path_dynamics):
     cs = constraint_set("paper", panda)
     sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
-                     SupervisorSettings(max_data_age=0.1))
+                     SupervisorSettings(max_data_age=0.1), t0=0.5)
     outs = _run(sup, lambda t: _far_person(t - 0.05), 0.5, 0.6)
     assert all(o.diagnostics.state is State.MOVING for o in outs)
 
@@ -98,7 +98,7 @@ def test_stale_threshold_is_configurable(panda, path_dynamics):
 def test_no_feasible_stop_time_uses_the_upper_bound_and_flags_the_cycle(panda, path_dynamics):
     # Torque limits below gravity: no stop time is feasible anywhere.
     cs = constraint_set("paper", panda, tau_scale=0.01)
-    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver())
+    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(), t0=0.5)
     out = sup.update(0.5, _far_person(0.5))
     assert out.diagnostics.solver_flagged and out.diagnostics.t_s == 2.0
     assert sup.n_flagged == 1

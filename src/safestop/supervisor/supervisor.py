@@ -156,11 +156,13 @@ class Supervisor:
     reference
         Optional planner (the time-optimal one) solved from the same state every
         ``reference_every`` checks; the ratios t_s / t_s,opt are kept in :attr:`ts_ratios`.
+    t0
+        Time of the first cycle, when the nominal law starts at gamma = 0.
     """
 
     def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
                  settings: SupervisorSettings | None = None, t_prev0: float | None = None,
-                 reference: StopPlanner | None = None, reference_every: int = 10) -> None:
+                 reference: StopPlanner | None = None, reference_every: int = 10, t0: float = 0.0) -> None:
         self.pd = pd
         self.path = pd.path
         self.robot = pd.robot
@@ -169,7 +171,7 @@ class Supervisor:
         self.settings = settings or SupervisorSettings()
         self.t_prev = solver.settings.t_max if t_prev0 is None else float(t_prev0)
         self.state = State.MOVING
-        self.law: TimingLaw = NominalLaw(0.0, 0.0, self.settings.nominal_rate)
+        self.law: TimingLaw = NominalLaw(float(t0), 0.0, self.settings.nominal_rate)
         self.stop: Stop | None = None
         self.reason = ""
         self.n_stops = 0
@@ -180,6 +182,8 @@ class Supervisor:
         self.ts_ratios: list[float] = []
         self.n_fallbacks = 0
         self._n_checks = 0
+        self._last_t: float | None = float(t0) - self.settings.period
+        self._last_command_q: np.ndarray | None = None
         self._last: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
@@ -192,7 +196,73 @@ class Supervisor:
     # --- the per-cycle call -----------------------------------------------------------
     def update(self, t: float, human: HumanObservation | None,
                q_measured: np.ndarray | None = None) -> SupervisorOutput:
-        """One control cycle at time ``t``: decide, and return the reference for ``t``."""
+        """One control cycle at time ``t``: decide, and return the reference for ``t``.
+
+        Never raises: a time that is not finite or goes backwards, a measured robot state that
+        is not a finite (nq,) vector, and bad human data all start a stop (fail-safe) with
+        the reason in :attr:`Diagnostics.reason`; so does an unexpected internal error, after
+        which the supervisor keeps the robot on the stop it was executing or holds it.
+        """
+        t, time_problem = self._checked_time(t)
+        q_measured, robot_problem = self._checked_robot_state(q_measured)
+        try:
+            return self._update(t, human, q_measured, time_problem or robot_problem)
+        except Exception as exc:  # noqa: BLE001 - the control loop must get a command
+            return self._emergency(t, f"fail-safe: internal error {type(exc).__name__}: {exc}")
+
+    def _checked_time(self, t) -> tuple[float, str]:
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            t = math.nan
+        last = self._last_t
+        if not math.isfinite(t):
+            return (last + self.settings.period if last is not None else 0.0), "fail-safe: time not finite"
+        if last is not None and t < last - self._eps:
+            return last + self.settings.period, f"fail-safe: time went backwards ({t:.6f} s after {last:.6f} s)"
+        jump = max(10 * self.settings.period, self.settings.max_data_age)
+        if last is not None and t - last > jump + self._eps:
+            # Cycles were missed: the reference would jump. Plan from one period after the last.
+            return last + self.settings.period, f"fail-safe: time jumped forward by {t - last:.6f} s"
+        self._last_t = t
+        return t, ""
+
+    def _checked_robot_state(self, q) -> tuple[np.ndarray | None, str]:
+        if q is None:
+            return None, ""
+        try:
+            q = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            return None, "fail-safe: measured robot state malformed"
+        if q.shape != (self.robot.nq,):
+            return None, f"fail-safe: measured robot state has shape {q.shape}, expected ({self.robot.nq},)"
+        if not math.isfinite(float(q.sum())):
+            return None, "fail-safe: measured robot state not finite"
+        return q, ""
+
+    def _emergency(self, t: float, reason: str) -> SupervisorOutput:
+        """After an internal error: keep executing a planned stop, or hold still."""
+        self.reason = reason
+        n = self.robot.nq
+        try:
+            if self.state in (State.REACTING, State.STOPPING) and self.stop is not None:
+                self.state = State.STOPPING
+                q, qd, qdd = self.stop.state_at(max(t, self.stop.t_start))
+                cmd = Command(q, qd, qdd, math.nan)
+            else:
+                self.state = State.STOPPED
+                q = self._last_command_q if self._last_command_q is not None else self.path.q(0.0)
+                self._rest_q = np.array(q, dtype=float)
+                cmd = Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), math.nan)
+        except Exception:  # noqa: BLE001
+            q = self._last_command_q if self._last_command_q is not None else np.zeros(n)
+            cmd = Command(np.array(q, dtype=float), np.zeros(n), np.zeros(n), math.nan)
+        diag = Diagnostics(t, self.state, math.nan, np.full(self.robot.n_ssl, math.nan), math.nan, math.nan,
+                           math.nan, (-1, -1), True, reason, False, 0.0, False)
+        return SupervisorOutput(cmd, diag)
+
+    def _update(self, t: float, human: HumanObservation | None, q_measured: np.ndarray | None,
+                input_problem: str) -> SupervisorOutput:
         eps = self._eps
         if self.state is State.REACTING and t >= self.stop.t_start - eps:
             self.state = State.STOPPING
@@ -206,7 +276,7 @@ class Supervisor:
             if self.law.state(t)[0] >= 1.0 - 1e-12:
                 self._enter_done()
             else:
-                bad = self._human_problem(t, human)
+                bad = input_problem or self._human_problem(t, human)
                 chk = self._check(t, self.law, human if not bad else None, q_measured)
                 checked = True
                 if bad or chk.danger:
@@ -222,7 +292,7 @@ class Supervisor:
                 self._enter_done()
             else:
                 law = ResumeLaw(t, self._rest_gamma, self.settings.nominal_rate, self.settings.resume_blend)
-                bad = self._human_problem(t, human)
+                bad = input_problem or self._human_problem(t, human)
                 if bad:
                     self.reason = bad
                 else:
@@ -232,7 +302,11 @@ class Supervisor:
                         self.state = State.RESUMING
                         self.law = law
                         self.reason = ""
-        return SupervisorOutput(self._command(t), self._diagnostics(t, checked))
+        elif input_problem:
+            self.reason = input_problem
+        cmd = self._command(t)
+        self._last_command_q = cmd.q
+        return SupervisorOutput(cmd, self._diagnostics(t, checked))
 
     # --- pieces -----------------------------------------------------------------------
     def _human_problem(self, t: float, human: HumanObservation | None) -> str:
