@@ -64,7 +64,8 @@ def plot_run(series: dict[str, np.ndarray], summary: dict, path: str | Path,
         for a in arrivals:
             ax.axvline(a, color="k", lw=0.8)
         ax.grid(alpha=0.3, lw=0.5)
-    names = {"path_consistent": "(1) path-consistent", "quintic": "(2) joint quintic"}
+    names = {"path_consistent": "(1) path-consistent", "quintic": "(2) joint quintic",
+             "time_optimal": "(3) time-optimal", "time_optimal_smooth": "(3s) time-optimal, smooth"}
     title = (f"approach {names.get(summary.get('approach'), summary.get('approach'))} / "
              f"{summary.get('constraints')} limits, seed "
              f"{summary.get('seed', '?')}: T-TIME {summary.get('t_time', float('nan')):.2f} s, "
