@@ -71,11 +71,11 @@ class RandomTrajectoryGenerator:
         model = robot.pin_model
         # Points fixed to the base (parent joint 0) cannot move below the bench; the base
         # origin itself lies on the bench plane.
-        self._moving = np.array([model.frames[int(f)].parentJoint != 0 for f in robot.point_frame_ids])
-        self._base_z = float(
-            min(model.frames[int(f)].placement.translation[2]
-                for f, mv in zip(robot.point_frame_ids, self._moving) if not mv)
-        ) if not np.all(self._moving) else 0.0
+        frames = [model.frames[int(f)] for f in robot.point_frame_ids]
+        self._moving = np.array([f.parentJoint != 0 for f in frames])
+        fixed_z = [f.placement.translation[2] for f in frames if f.parentJoint == 0]
+        # Without a fixed point in the SSL table, the bench is the world plane z = 0.
+        self._base_z = float(min(fixed_z)) if fixed_z else 0.0
         self.batch = 4096
 
     def _velocity_ok(self, pts: np.ndarray) -> np.ndarray:

@@ -82,23 +82,21 @@ class QuinticStop(Stop):
         c3, c4, c5 = self.coeffs
         return np.array([self.q0, self.qd0, 0.5 * self.qdd0, c3, c4, c5])
 
-    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
-        tau = min(max(t - self.t_start, 0.0), self.t_s)
+    def _horner(self, tau):
+        """(q, qd, qdd) at stop-relative time(s) ``tau`` (a float, or a column (T, 1))."""
         c0, c1, c2, c3, c4, c5 = self._poly
         q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
         qd = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
         qdd = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
         return q, qd, qdd
 
+    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
+        return self._horner(min(max(t - self.t_start, 0.0), self.t_s))
+
     def joint_state(self, t):
         tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)[:, None]
-        c3, c4, c5 = self.coeffs
-        v0, a0 = self.qd0, self.qdd0
-        q = self.q0 + tau * (v0 + tau * (a0 / 2 + tau * (c3 + tau * (c4 + tau * c5))))
-        qd = v0 + tau * (a0 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
-        qdd = a0 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
-        return q, qd, qdd
+        return self._horner(tau)
 
     def coulomb_sign(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -200,19 +198,14 @@ class QuinticStopProblem(StopProblem):
         tau = (self._u[None, :] * ts[:, None]).reshape(-1, 1)  # (B*n_inst, 1)
         T = np.repeat(ts, self._u.size)[:, None]
         v0, a0 = self.qd0, self.qdd0
-        c3 = -6.0 * v0 / T**2 - 1.5 * a0 / T
-        c4 = 8.0 * v0 / T**3 + 1.5 * a0 / T**2
-        c5 = -3.0 * v0 / T**4 - 0.5 * a0 / T**3
+        coeffs = quintic_coefficients(v0, a0, T)
+        c3, c4, c5 = coeffs
         q = self.q0 + tau * (v0 + tau * (a0 / 2 + tau * (c3 + tau * (c4 + tau * c5))))
         qd = v0 + tau * (a0 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
         qdd = a0 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
         sign = np.sign(qd)
         last = np.arange(1, ts.size + 1) * self._u.size - 1
-        jerk = 6 * c3[last] + 24 * c4[last] * T[last] + 60 * c5[last] * T[last] ** 2
-        snap = 24 * c4[last] + 120 * c5[last] * T[last]
-        fs = np.sign(jerk)
-        fs = np.where(fs == 0, -np.sign(snap), fs)
-        sign[last] = np.where(fs == 0, np.sign(c5[last]), fs)
+        sign[last] = _final_sign(v0, a0, coeffs[:, last], T[last])
         return q, qd, qdd, sign
 
     def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:

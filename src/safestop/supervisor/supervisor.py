@@ -338,7 +338,7 @@ class Supervisor:
             return f"fail-safe: human data from the future ({-age * 1e3:.1f} ms ahead)"
         return ""
 
-    def _robot_segments(self, t: float, q_measured: np.ndarray | None, gamma: float):
+    def _robot_segments(self, q_measured: np.ndarray | None, gamma: float):
         q = q_measured
         if q is None or not math.isfinite(float(np.sum(q))):
             q = self.path.state(gamma)[0]
@@ -383,7 +383,7 @@ class Supervisor:
         if human is None:
             margin, dist, pair, danger = -math.inf, math.nan, (-1, -1), True
         else:
-            a, b = self._robot_segments(t, q_measured, g0)
+            a, b = self._robot_segments(q_measured, g0)
             d = pairwise_distances(a, b, np.ascontiguousarray(human.a, dtype=float),
                                    np.ascontiguousarray(human.b, dtype=float))
             test = danger_test(d, r_sz, np.asarray(human.radius, float), s_h)
