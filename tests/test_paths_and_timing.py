@@ -124,3 +124,28 @@ def test_cubic_stop_rejects_non_positive_stop_time():
         CubicStopLaw(0.0, 0.0, 0.1, 0.0, 0.0)
     with pytest.raises(ValueError, match="gamma_dot0"):
         CubicStopLaw(0.0, 0.0, float("nan"), 0.0, 0.1)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-0.2, 1.2), st.floats(-0.2, 1.2))
+def test_compiled_swept_distance_equals_the_numpy_interpolation(path_dynamics, g0, g1):
+    from safestop.paths import path_dynamics as mod
+
+    if mod._swept is None:
+        pytest.skip("Numba not available")
+    ref = np.abs(path_dynamics._w_at(g1) - path_dynamics._w_at(g0))
+    np.testing.assert_allclose(mod._swept(path_dynamics.W, path_dynamics.h, g0, g1), ref, rtol=1e-13, atol=1e-15)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-0.1, 1.1), st.floats(-2.0, 2.0), st.floats(-5.0, 5.0))
+def test_compiled_joint_reference_equals_the_chain_rule_on_the_path(sample, gamma, gd, gdd):
+    from safestop.paths import quintic_path as mod
+
+    if mod._reference is None:
+        pytest.skip("Numba not available")
+    path = sample.path
+    q, dq, ddq = path.state(gamma)
+    got = mod._reference(path.waypoints, path.delta, gamma, gd, gdd)
+    for a, b in zip(got, (q, dq * gd, dq * gdd + ddq * gd * gd)):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)

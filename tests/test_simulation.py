@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from safestop.human import WalkingMotion
 from safestop.simulation import SimulationOptions, simulate
@@ -79,3 +81,17 @@ def test_same_seed_gives_the_same_run_bit_for_bit(panda, sample, path_dynamics):
                  pd=path_dynamics, options=opts)
     for key in ("q", "qd", "tau", "t_s", "r_sz", "state"):
         np.testing.assert_array_equal(a.series[key], b.series[key])
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=7, max_size=7), st.sampled_from([1e-3, 1e-2, 0.5]))
+def test_compiled_plant_friction_equals_the_numpy_reference(panda, qd, smoothing):
+    from safestop.simulation import plant
+
+    if plant._linear_friction is None:
+        pytest.skip("Numba not available")
+    f = panda.friction
+    qd = np.array(qd) * np.array([1.0, 1e-3, 1e-4, 1.0, 1e-3, 1.0, 1.0])  # some inside the smoothing band
+    got = plant._linear_friction(f.viscous, f.coulomb, qd, 1.0 / smoothing)
+    ref = plant._linear_friction_numpy(f.viscous, f.coulomb, qd, 1.0 / smoothing)
+    np.testing.assert_allclose(got, ref, rtol=1e-14, atol=1e-15)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from safestop.stops import (
@@ -277,3 +277,50 @@ def test_single_time_fast_path_equals_vectorised_stop(path_dynamics, panda):
             b = stop.joint_state(np.array([t]))
             for x, y in zip(a, b):
                 np.testing.assert_allclose(x, y[0], atol=1e-12)
+
+
+def _polyline_distance_brute_force(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance from each row of x to every chord of the polyline (the definition)."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    t = np.clip(((x[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(x[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.floats(1e-4, 0.05))
+def test_nearest_on_polyline_equals_the_chord_distance_near_a_smooth_curve(seed, offset):
+    from safestop.stops.verify import _nearest_on_polyline
+
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.0, 1.0, 1001)
+    freq = rng.uniform(0.5, 2.0, size=7)
+    phase = rng.uniform(0, 2 * np.pi, size=7)
+    poly = np.sin(2 * np.pi * freq * s[:, None] + phase)
+    # Points a little off the curve, as a stop is off its path.
+    x = np.sin(2 * np.pi * freq * rng.uniform(0, 1, (50, 1)) + phase) + offset * rng.standard_normal((50, 7))
+    got = _nearest_on_polyline(x, poly)
+    ref = _polyline_distance_brute_force(x, poly)
+    assert np.all(got >= ref - 1e-12)
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.02, 0.95), st.floats(0.05, 0.6), st.floats(-1.0, 1.0), st.floats(-0.5, 0.5),
+       st.sampled_from(["paper", "franka"]), st.booleans())
+def test_the_warm_start_hint_changes_the_stop_time_by_less_than_the_tolerance(path_dynamics, panda, gamma, gd,
+                                                                             gdd, rel, cset, quintic):
+    cs = constraint_set(cset, panda)
+    p = (_quintic if quintic else _problem)(path_dynamics, cs, gamma, gd, gdd)
+    solver = ExactSolver()
+    cold = solver.solve(p, 2.0)
+    assume(cold.feasible and not cold.flagged)
+    # Guesses near the answer (the usual case), off by a lot, and outside the bounds.
+    for hint in (cold.t_s * (1 + rel * 1e-3), cold.t_s * (1 + rel), -1.0, 5.0):
+        p = (_quintic if quintic else _problem)(path_dynamics, cs, gamma, gd, gdd)
+        warm = solver.solve(p, 2.0, hint=hint)
+        assert warm.feasible and not warm.flagged
+        assert p.violation(warm.t_s) <= 0.0
+        assert abs(warm.t_s - cold.t_s) <= solver.tol * (1 + 1e-9)
+        if warm.t_s - solver.tol > solver.settings.t_min:
+            assert p.violation(warm.t_s - solver.tol) > 0.0

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from safestop.numba_support import optional_njit
 from safestop.paths.quintic_path import QuinticPath
 from safestop.robot.kinematics import (
     end_cap_speed,
@@ -153,4 +154,28 @@ class PathDynamics:
 
     def swept_distance(self, gamma_from: float, gamma_to: float) -> np.ndarray:
         """Distance covered by each SSL's fastest end cap between two path points, (n_ssl,)."""
+        if _swept is not None:
+            return _swept(self.W, self.h, float(gamma_from), float(gamma_to))
         return np.abs(self._w_at(float(gamma_to)) - self._w_at(float(gamma_from)))
+
+
+_njit = optional_njit()
+_swept = None
+if _njit is not None:
+
+    @_njit(cache=True)
+    def _swept(W, h, g0, g1):  # noqa: F811
+        """|W(g1) - W(g0)| with W interpolated linearly, as ``PathDynamics._w_at``."""
+        n = W.shape[0]
+        out = np.empty(W.shape[1])
+        x0 = min(max(g0, 0.0), 1.0) / h
+        x1 = min(max(g1, 0.0), 1.0) / h
+        i0 = min(int(x0), n - 2)
+        i1 = min(int(x1), n - 2)
+        f0 = x0 - i0
+        f1 = x1 - i1
+        for k in range(W.shape[1]):
+            w0 = W[i0, k] + f0 * (W[i0 + 1, k] - W[i0, k])
+            w1 = W[i1, k] + f1 * (W[i1 + 1, k] - W[i1, k])
+            out[k] = abs(w1 - w0)
+        return out

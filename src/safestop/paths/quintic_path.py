@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from safestop.numba_support import optional_njit
 from safestop.validation import as_finite_array
 
 
@@ -86,6 +87,18 @@ class QuinticPath:
         s2 = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) * k * k
         return self.waypoints[j] + d * s0, d * s1, d * s2
 
+    def joint_reference(self, gamma: float, gamma_dot: float, gamma_ddot: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) = (q(gamma), q' gamma_dot, q' gamma_ddot + q'' gamma_dot^2) at one state.
+
+        The joint reference of a timing law's state, once per control cycle; compiled when
+        Numba is there (:meth:`state` and the chain rule are the reference).
+        """
+        if _reference is not None:
+            return _reference(self.waypoints, self.delta, float(gamma), float(gamma_dot), float(gamma_ddot))
+        q, dq, ddq = self.state(gamma)
+        return q, dq * gamma_dot, dq * gamma_ddot + ddq * (gamma_dot * gamma_dot)
+
     def q(self, gamma: float | np.ndarray) -> np.ndarray:
         return self.evaluate(gamma, 0)
 
@@ -101,3 +114,37 @@ class QuinticPath:
     def waypoint_gammas(self) -> np.ndarray:
         """gamma of every waypoint (the instants of 'target achieved')."""
         return np.linspace(0.0, 1.0, self.n_segments + 1)
+
+
+_njit = optional_njit()
+_reference = None
+if _njit is not None:
+
+    @_njit(cache=True)
+    def _reference(waypoints, delta, gamma, gd, gdd):  # noqa: F811
+        """Compiled :meth:`QuinticPath.joint_reference` (same formulas as :meth:`QuinticPath.state`)."""
+        k = delta.shape[0]
+        nq = delta.shape[1]
+        q = np.empty(nq)
+        qd = np.empty(nq)
+        qdd = np.empty(nq)
+        if gamma <= 0.0 or gamma >= 1.0:
+            j = 0 if gamma <= 0.0 else k
+            for m in range(nq):
+                q[m] = waypoints[j, m]
+                qd[m] = 0.0
+                qdd[m] = 0.0
+            return q, qd, qdd
+        x = gamma * k
+        j = min(int(x), k - 1)
+        u = x - j
+        s0 = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+        s1 = 30.0 * u * u * (1.0 - u) ** 2 * k
+        s2 = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) * k * k
+        for m in range(nq):
+            d = delta[j, m]
+            q[m] = waypoints[j, m] + d * s0
+            dq = d * s1
+            qd[m] = dq * gd
+            qdd[m] = dq * gdd + d * s2 * (gd * gd)
+        return q, qd, qdd

@@ -55,5 +55,11 @@ class SplinePath:
     def state(self, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.evaluate(gamma, 0), self.evaluate(gamma, 1), self.evaluate(gamma, 2)
 
+    def joint_reference(self, gamma: float, gamma_dot: float, gamma_ddot: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q' gamma_dot, q' gamma_ddot + q'' gamma_dot^2) at one state."""
+        q, dq, ddq = self.state(gamma)
+        return q, dq * gamma_dot, dq * gamma_ddot + ddq * (gamma_dot * gamma_dot)
+
     def waypoint_gammas(self) -> np.ndarray:
         return np.linspace(0.0, 1.0, self.n_segments + 1)

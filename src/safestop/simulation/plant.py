@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from safestop.numba_support import optional_njit
 from safestop.robot.model import RobotModel
 
 
@@ -27,14 +28,35 @@ class ControllerGains:
     kd: float = 80.0
 
 
+_njit = optional_njit()
+_linear_friction = None
+if _njit is not None:
+
+    @_njit(cache=True)
+    def _linear_friction(viscous, coulomb, qd, inv_smoothing):  # noqa: F811
+        out = np.empty(qd.shape[0])
+        for i in range(qd.shape[0]):
+            s = min(max(qd[i] * inv_smoothing, -1.0), 1.0)
+            out[i] = viscous[i] * qd[i] + coulomb[i] * s
+        return out
+
+
+def _linear_friction_numpy(viscous: np.ndarray, coulomb: np.ndarray, qd: np.ndarray,
+                           inv_smoothing: float) -> np.ndarray:
+    """NumPy reference of the compiled ``_linear_friction``."""
+    sign = qd * inv_smoothing
+    np.minimum(sign, 1.0, out=sign)
+    np.maximum(sign, -1.0, out=sign)
+    return viscous * qd + coulomb * sign
+
+
 def _friction(robot: RobotModel, qd: np.ndarray, smoothing: float) -> np.ndarray:
+    """F_v qd + f_c sat(qd / smoothing): the Coulomb sign regularised (see the module docstring)."""
     f = robot.friction
     if f.kind != "linear":
         return f.torque(qd, np.clip(qd / smoothing, -1.0, 1.0))
-    sign = qd * (1.0 / smoothing)
-    np.minimum(sign, 1.0, out=sign)
-    np.maximum(sign, -1.0, out=sign)
-    return f.viscous * qd + f.coulomb * sign
+    kernel = _linear_friction if _linear_friction is not None else _linear_friction_numpy
+    return kernel(f.viscous, f.coulomb, qd, 1.0 / smoothing)
 
 
 class ComputedTorqueController:
@@ -55,7 +77,9 @@ class ComputedTorqueController:
         a = qdd_ref + g.kp * (q_ref - q) + g.kd * (qd_ref - qd)
         tau = pin.rnea(self.robot.pin_model, self._data, q, qd, a) + _friction(self.robot, qd, self.smoothing)
         sat = np.abs(tau) > self.tau_max
-        return np.clip(tau, -self.tau_max, self.tau_max), sat
+        if sat.any():
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        return tau, sat
 
 
 class Plant:
@@ -75,8 +99,10 @@ class Plant:
         """Advance by ``dt`` with ``tau`` held constant."""
         h = dt / self.substeps
         model = self.robot.pin_model
+        q, qd = self.q, self.qd
         for _ in range(self.substeps):
-            tau_net = tau - _friction(self.robot, self.qd, self.smoothing)
-            self.qdd = pin.aba(model, self._data, self.q, self.qd, tau_net).copy()
-            self.qd = self.qd + h * self.qdd
-            self.q = self.q + h * self.qd
+            qdd = pin.aba(model, self._data, q, qd, tau - _friction(self.robot, qd, self.smoothing))
+            # New arrays each sub-step (never in place): callers may hold the previous state.
+            qd = qd + h * qdd
+            q = q + h * qd
+        self.q, self.qd, self.qdd = q, qd, qdd.copy()

@@ -66,7 +66,7 @@ if njit is not None:
 
     @njit(cache=True)
     def _first_feasible(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst,
-                        grid, tol):
+                        grid, tol, hint):
         evals = 0
         for idx in range(grid.shape[0]):
             t = grid[idx]
@@ -77,6 +77,30 @@ if njit is not None:
                     return t, True, evals
                 lo = grid[idx - 1]
                 hi = t
+                # Warm start: bracket the caller's guess with steps growing fourfold (only the
+                # sign of each test matters here, so every test may stop early).
+                if lo < hint < hi:
+                    d = tol
+                    below = True
+                    while True:
+                        x = hint - d if below else hint + d
+                        if not lo < x < hi:
+                            break
+                        evals += 1
+                        ok = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
+                                        n_inst, x, True) <= 0.0
+                        if ok:
+                            hi = x
+                            if not below:
+                                break
+                        else:
+                            lo = x
+                            if below:
+                                if d == tol:
+                                    below = False  # the boundary is above hint - tol
+                                    continue
+                                break
+                        d *= 4.0
                 while hi - lo > tol:
                     mid = 0.5 * (lo + hi)
                     evals += 1
@@ -97,8 +121,8 @@ if njit is not None:
             return float(_violation(*args, float(t_s), early))
 
         @staticmethod
-        def first_feasible(args: tuple, grid: np.ndarray, tol: float) -> tuple[float, bool, int]:
-            t, ok, n = _first_feasible(*args, grid, float(tol))
+        def first_feasible(args: tuple, grid: np.ndarray, tol: float, hint: float = 0.0) -> tuple[float, bool, int]:
+            t, ok, n = _first_feasible(*args, grid, float(tol), float(hint))
             return float(t), bool(ok), int(n)
 
     KERNEL = _Kernel()

@@ -13,6 +13,7 @@ sample_states = None
 first_feasible = None
 violation = None
 stopping_distance = None
+horner = None
 
 njit = optional_njit()
 
@@ -49,6 +50,20 @@ if njit is not None:
                         s = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
                     sign[r, m] = s
 
+    @njit(cache=True)
+    def horner(poly, tau):  # noqa: F811
+        """(q, qd, qdd) at tau of the polynomials with coefficients ``poly`` (6, nq), lowest first."""
+        nq = poly.shape[1]
+        q = np.empty(nq)
+        qd = np.empty(nq)
+        qdd = np.empty(nq)
+        for m in range(nq):
+            c0, c1, c2, c3, c4, c5 = poly[0, m], poly[1, m], poly[2, m], poly[3, m], poly[4, m], poly[5, m]
+            q[m] = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+            qd[m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
+            qdd[m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
+        return q, qd, qdd
+
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch
 
     _BLOCK = 5
@@ -70,6 +85,17 @@ if njit is not None:
             c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
             c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
         worst = -1.0
+        if early:
+            # The accelerations cost a polynomial each, the torques an RNEA: test them first.
+            for j in range(n_inst):
+                tau = u[j] * T
+                for m in range(nq):
+                    acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
+                    r = abs(acc) / qdd_max[m]
+                    if r > worst:
+                        worst = r
+            if worst > 1.0:
+                return worst - 1.0
         block = bq.shape[0]
         for j0 in range(0, n_inst, block):
             nb = min(block, n_inst - j0)
@@ -167,33 +193,51 @@ if njit is not None:
             v = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], True,
                            bq, bqd, bqdd, bs, out)
             if v <= 0.0:
+                # A feasible test ran to the end, so v is the exact violation at grid[idx].
                 if idx == 0:
-                    return grid[0], True, evals
+                    return grid[0], True, evals, v
                 lo = grid[idx - 1]
-                # The infeasible side's violation, exactly (no early exit), for regula falsi.
-                vlo = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo, False,
-                                 bq, bqd, bqdd, bs, out)
+                vlo = math.nan  # the infeasible side's exact violation, computed when needed
                 hi = grid[idx]
                 vhi = v
-                # Warm start: the previous cycle's t_s usually sits next to the new boundary,
-                # so a narrow bracket around it saves most of the refinement.
-                d = 2e-3 * hint
-                if lo < hint - d and hint + d < hi:
+                v_hi = v  # exact (vhi is scaled by the Illinois steps)
+                # Warm start: the caller's prediction of t_s (extrapolated from the last cycles)
+                # usually lies within a few tol of the new boundary. Bracket it with steps that
+                # grow fourfold, inside the grid interval, before refining.
+                if lo < hint < hi:
+                    d = tol
                     a = hint - d
-                    b = hint + d
-                    va = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, False, bq, bqd, bqdd, bs, out)
-                    evals += 1
-                    if va <= 0.0:
-                        hi, vhi = a, va
-                    else:
-                        lo, vlo = a, va
-                        vb = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, False,
+                    first_below_infeasible = False
+                    while a > lo:
+                        va = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, False,
                                         bq, bqd, bqdd, bs, out)
                         evals += 1
-                        if vb <= 0.0:
-                            hi, vhi = b, vb
-                        else:
+                        if va > 0.0:
+                            lo, vlo = a, va
+                            first_below_infeasible = d == tol
+                            break
+                        hi, vhi, v_hi = a, va, va
+                        d *= 4.0
+                        a = hint - d
+                    if first_below_infeasible:
+                        # hint - tol is infeasible: the boundary is above it.
+                        d = tol
+                        b = hint + d
+                        while b < hi:
+                            vb = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, False,
+                                            bq, bqd, bqdd, bs, out)
+                            evals += 1
+                            if vb <= 0.0:
+                                hi, vhi, v_hi = b, vb, vb
+                                break
                             lo, vlo = b, vb
+                            d *= 4.0
+                            b = hint + d
+                if math.isnan(vlo) and hi - lo > tol:
+                    # No early exit: regula falsi needs the value, not just its sign.
+                    vlo = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo, False,
+                                     bq, bqd, bqdd, bs, out)
+                    evals += 1
                 side = 0
                 while hi - lo > tol:
                     w = hi - lo
@@ -208,6 +252,7 @@ if njit is not None:
                     if vt <= 0.0:
                         hi = t
                         vhi = vt
+                        v_hi = vt
                         if side == 1:
                             vlo *= 0.5
                         side = 1
@@ -217,13 +262,14 @@ if njit is not None:
                         if side == -1:
                             vhi *= 0.5
                         side = -1
-                return hi, True, evals
-        return grid[grid.shape[0] - 1], False, evals
+                return hi, True, evals, v_hi
+        return grid[grid.shape[0] - 1], False, evals, math.nan
 
     def first_feasible(chain, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint=0.0):  # noqa: F811
-        t, ok, n = _first_feasible(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol,
-                                   float(hint))
-        return float(t), bool(ok), int(n)
+        """(t_s, found, tests, violation at t_s): the violation is exact when found, else NaN."""
+        t, ok, n, v = _first_feasible(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol,
+                                      float(hint))
+        return float(t), bool(ok), int(n), float(v)
 
     def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T):  # noqa: F811
         nq = q0.shape[0]

@@ -54,9 +54,7 @@ class PathConsistentStop(Stop):
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
-        g, gd, gdd = self.law.state(t)
-        q, dq, ddq = self.pd.path.state(g)
-        return q, dq * gd, dq * gdd + ddq * (gd * gd)
+        return self.pd.path.joint_reference(*self.law.state(t))
 
     def joint_state(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -117,6 +115,7 @@ class PathConsistentStopProblem(StopProblem):
         self._kernel = _pc_kernel.KERNEL if use_kernel else None
         self._tau_max = constraints.tau_max
         self._qdd_max = constraints.qdd_max
+        self._known: tuple[float, float] | None = None
 
     def law(self, t_s: float) -> CubicStopLaw:
         return CubicStopLaw(self.t_start, self.gamma, self.gamma_dot, self.gamma_ddot, t_s)
@@ -138,9 +137,11 @@ class PathConsistentStopProblem(StopProblem):
         return r
 
     def violation(self, t_s: float) -> float:
-        if self._kernel is None:
-            return super().violation(t_s)
-        return self._kernel.violation(self._args(), t_s, False)
+        if self._known is not None and self._known[0] == t_s:
+            return self._known[1]  # the solver and the supervisor both check the chosen t_s
+        v = super().violation(t_s) if self._kernel is None else self._kernel.violation(self._args(), t_s, False)
+        self._known = (t_s, v)
+        return v
 
     def _args(self) -> tuple:
         pd = self.pd
@@ -150,4 +151,4 @@ class PathConsistentStopProblem(StopProblem):
     def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:
         if self._kernel is None:
             return super().first_feasible(grid, tol)
-        return self._kernel.first_feasible(self._args(), grid, tol)
+        return self._kernel.first_feasible(self._args(), grid, tol, hint or 0.0)

@@ -66,9 +66,7 @@ class QuinticPlanner(StopPlanner):
 
     def problem(self, t_start, gamma, gamma_dot, gamma_ddot):
         check_path_state(gamma, gamma_dot, gamma_ddot, t_start)
-        q, dq, ddq = self.pd.path.state(gamma)
-        qd = dq * gamma_dot
-        qdd = dq * gamma_ddot + ddq * gamma_dot * gamma_dot
+        q, qd, qdd = self.pd.path.joint_reference(gamma, gamma_dot, gamma_ddot)
         return QuinticStopProblem(self.pd.robot, self.constraints, t_start, q, qd, qdd,
                                   gamma, chain=self.chain, data=self._data)
 

@@ -92,7 +92,10 @@ class QuinticStop(Stop):
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
-        return self._horner(min(max(t - self.t_start, 0.0), self.t_s))
+        tau = min(max(t - self.t_start, 0.0), self.t_s)
+        if _quintic_kernel.horner is not None:
+            return _quintic_kernel.horner(self._poly, tau)
+        return self._horner(tau)
 
     def joint_state(self, t):
         tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)[:, None]
@@ -172,6 +175,7 @@ class QuinticStopProblem(StopProblem):
         self.chain = chain
         self._data = data if data is not None else robot.create_data()
         self._u = _instants(constraints.n_instants)
+        self._known: tuple[float, float] | None = None
 
     def stop(self, t_s: float) -> QuinticStop:
         return QuinticStop(self.robot, self.t_start, self.q0, self.qd0, self.qdd0, t_s, self.gamma_at_start,
@@ -220,9 +224,14 @@ class QuinticStopProblem(StopProblem):
             # Fused compiled search, stopping each test at the first violated block of instants;
             # a coarse scan (the warm-started refinement is cheap, each scan test is not).
             grid = _coarse(grid)
-            return _quintic_kernel.first_feasible(self.chain, self.q0, self.qd0, self.qdd0,
-                                                  self.constraints.tau_max, self.constraints.qdd_max,
-                                                  self._u, grid, tol, hint or 0.0)
+            t, ok, evals, v = _quintic_kernel.first_feasible(self.chain, self.q0, self.qd0, self.qdd0,
+                                                             self.constraints.tau_max, self.constraints.qdd_max,
+                                                             self._u, grid, tol, hint or 0.0)
+            if ok:
+                # The kernel's last test at t ran over every instant: keep its exact violation so
+                # that the solver's re-check at t is a lookup, not a second batched RNEA.
+                self._known = (t, v)
+            return t, ok, evals
         evals = 0
         chunk = 3
         # A coarser scan than the base class (every 4th point of the solver's grid): the
@@ -266,6 +275,8 @@ class QuinticStopProblem(StopProblem):
         return float(grid[-1]), False, evals
 
     def violation(self, t_s: float) -> float:
+        if self._known is not None and self._known[0] == t_s:
+            return self._known[1]
         if self.chain is not None and _quintic_kernel.violation is not None:
             return _quintic_kernel.violation(self.chain, self.q0, self.qd0, self.qdd0, self.constraints.tau_max,
                                              self.constraints.qdd_max, self._u, t_s)

@@ -102,10 +102,12 @@ class ExactSolver:
         self.grid = np.geomspace(self.settings.t_min, self.settings.t_max, int(n_grid))
         self.tol = check_finite_scalar("tol", tol, lo=0.0, lo_open=True)
 
-    def solve(self, problem: StopProblem, t_prev: float) -> SolveResult:
+    def solve(self, problem: StopProblem, t_prev: float, hint: float | None = None) -> SolveResult:
+        """The stop time of ``problem``; ``hint`` is a guess of it (default ``t_prev``) that only
+        speeds up the refinement: the result is the same to within ``tol`` whatever the hint."""
         start = time.perf_counter()
         s = self.settings
-        t_min, found, evals = problem.first_feasible(self.grid, self.tol, t_prev)
+        t_min, found, evals = problem.first_feasible(self.grid, self.tol, t_prev if hint is None else hint)
         if not found:
             v = problem.violation(s.t_max)
             return SolveResult(s.t_max, v <= 0.0, True, t_min, v, evals + 1, self.name,
@@ -137,7 +139,8 @@ class SQPSolver:
         self.settings = settings or SolverSettings()
         self.max_iter = int(max_iter)
 
-    def solve(self, problem: StopProblem, t_prev: float) -> SolveResult:
+    def solve(self, problem: StopProblem, t_prev: float, hint: float | None = None) -> SolveResult:
+        """SLSQP from the warm start ``t_prev`` (``hint`` is accepted and not used)."""
         from scipy.optimize import minimize
 
         start = time.perf_counter()

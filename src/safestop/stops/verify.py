@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from safestop.paths.quintic_path import QuinticPath
 from safestop.robot.dynamics import rnea_many
@@ -65,23 +66,17 @@ class StopVerification:
 def _nearest_on_polyline(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Distance from each row of ``x`` (T, d) to the polyline through ``poly`` (n, d).
 
-    The nearest vertex is found by brute force in chunks (bounded memory), then refined by
+    The nearest vertex comes from a k-d tree (SciPy), then the distance is refined by
     projecting onto the two chords beside it, so the result is exact to O(h^2) in the grid.
     """
-    out = np.empty(x.shape[0])
-    for s0 in range(0, x.shape[0], 256):
-        xs = x[s0:s0 + 256]
-        d2 = ((xs[:, None, :] - poly[None, :, :]) ** 2).sum(-1)
-        idx = np.argmin(d2, axis=1)
-        best = np.sqrt(d2[np.arange(xs.shape[0]), idx])
-        for off in (-1, 0):
-            i0 = np.clip(idx + off, 0, poly.shape[0] - 2)
-            a, b = poly[i0], poly[i0 + 1]
-            ab = b - a
-            t = np.clip(((xs - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-            best = np.minimum(best, np.linalg.norm(xs - (a + t[:, None] * ab), axis=1))
-        out[s0:s0 + 256] = best
-    return out
+    best, idx = cKDTree(poly).query(x)
+    for off in (-1, 0):
+        i0 = np.clip(idx + off, 0, poly.shape[0] - 2)
+        a, b = poly[i0], poly[i0 + 1]
+        ab = b - a
+        t = np.clip(((x - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(x - (a + t[:, None] * ab), axis=1))
+    return best
 
 
 def _tcp_points(robot: RobotModel, data, q: np.ndarray, chain) -> np.ndarray:
