@@ -324,3 +324,15 @@ def test_the_warm_start_hint_changes_the_stop_time_by_less_than_the_tolerance(pa
         assert abs(warm.t_s - cold.t_s) <= solver.tol * (1 + 1e-9)
         if warm.t_s - solver.tol > solver.settings.t_min:
             assert p.violation(warm.t_s - solver.tol) > 0.0
+
+
+@pytest.mark.parametrize("quintic", [False, True])
+@pytest.mark.parametrize("gamma", [0.1, 0.45, 0.8])
+def test_the_violation_kept_from_the_search_equals_a_fresh_test(path_dynamics, constraints, gamma, quintic):
+    make = _quintic if quintic else _problem
+    p = make(path_dynamics, constraints, gamma, 0.15, 0.05)
+    t, ok, _ = p.first_feasible(ExactSolver().grid, 1e-5, 0.05)
+    assert ok
+    fresh = make(path_dynamics, constraints, gamma, 0.15, 0.05)
+    assert p.violation(t) == pytest.approx(fresh.violation(t), rel=0, abs=1e-14)
+    assert p.violation(t) <= 0.0

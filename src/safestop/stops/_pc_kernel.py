@@ -31,7 +31,10 @@ if njit is not None:
         n_nodes = A.shape[0]
         nq = A.shape[1]
         worst = -1.0
-        for j in range(n_inst):
+        for jj in range(n_inst):
+            # A stop too short to be feasible brakes hardest at its end (gamma_ddot is linear in
+            # time and largest in magnitude there): the early test looks there first.
+            j = n_inst - 1 - jj if early else jj
             tau = ts * j / (n_inst - 1)
             g = g0 + tau * (gd0 + tau * (gdd0 * 0.5 + tau * k / 3.0))
             if j == n_inst - 1:
@@ -73,10 +76,12 @@ if njit is not None:
             evals += 1
             v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t, True)
             if v <= 0.0:
+                # A feasible test never stops early: v is the exact violation at the feasible end.
                 if idx == 0:
-                    return t, True, evals
+                    return t, True, evals, v
                 lo = grid[idx - 1]
                 hi = t
+                v_hi = v
                 # Warm start: bracket the caller's guess with steps growing fourfold (only the
                 # sign of each test matters here, so every test may stop early).
                 if lo < hint < hi:
@@ -87,10 +92,11 @@ if njit is not None:
                         if not lo < x < hi:
                             break
                         evals += 1
-                        ok = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
-                                        n_inst, x, True) <= 0.0
-                        if ok:
+                        vx = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
+                                        n_inst, x, True)
+                        if vx <= 0.0:
                             hi = x
+                            v_hi = vx
                             if not below:
                                 break
                         else:
@@ -108,10 +114,11 @@ if njit is not None:
                                    n_inst, mid, True)
                     if v <= 0.0:
                         hi = mid
+                        v_hi = v
                     else:
                         lo = mid
-                return hi, True, evals
-        return grid[grid.shape[0] - 1], False, evals
+                return hi, True, evals, v_hi
+        return grid[grid.shape[0] - 1], False, evals, math.nan
 
     class _Kernel:
         """Thin wrappers taking the problem's argument tuple."""
@@ -121,8 +128,10 @@ if njit is not None:
             return float(_violation(*args, float(t_s), early))
 
         @staticmethod
-        def first_feasible(args: tuple, grid: np.ndarray, tol: float, hint: float = 0.0) -> tuple[float, bool, int]:
-            t, ok, n = _first_feasible(*args, grid, float(tol), float(hint))
-            return float(t), bool(ok), int(n)
+        def first_feasible(args: tuple, grid: np.ndarray, tol: float, hint: float = 0.0
+                           ) -> tuple[float, bool, int, float]:
+            """(t_s, found, tests, exact violation at t_s or NaN when not found)."""
+            t, ok, n, v = _first_feasible(*args, grid, float(tol), float(hint))
+            return float(t), bool(ok), int(n), float(v)
 
     KERNEL = _Kernel()

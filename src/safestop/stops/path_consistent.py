@@ -151,4 +151,7 @@ class PathConsistentStopProblem(StopProblem):
     def first_feasible(self, grid: np.ndarray, tol: float, hint: float | None = None) -> tuple[float, bool, int]:
         if self._kernel is None:
             return super().first_feasible(grid, tol)
-        return self._kernel.first_feasible(self._args(), grid, tol, hint or 0.0)
+        t, ok, evals, v = self._kernel.first_feasible(self._args(), grid, tol, hint or 0.0)
+        if ok:
+            self._known = (t, v)  # the solver's re-check at t is then a look-up
+        return t, ok, evals
