@@ -117,6 +117,14 @@ def test_unknown_approach_and_bad_counts_fail_at_once(tmp_path):
         main(["reproduce", "--n", "0", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="--workers must be >= 1"):
         main(["reproduce", "--n", "1", "--workers", "0", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match=r"study.approaches\[1\].*got '9'"):
+        main(["reproduce", "--approaches", "1", "9", "--out", str(tmp_path)])
+
+
+def test_the_default_study_is_the_papers_two_approaches_on_both_constraint_sets():
+    s = default_config().study
+    assert s.approaches == ("path_consistent", "quintic")
+    assert s.constraint_sets == ("paper", "franka") and s.n_simulations == 100
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")

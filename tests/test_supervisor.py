@@ -104,3 +104,18 @@ def test_no_feasible_stop_time_uses_the_upper_bound_and_flags_the_cycle(panda, p
     assert sup.n_flagged == 1
     # The zone then covers the longest stop: S_h = v_h (t_r + 2 s).
     assert out.diagnostics.s_h == pytest.approx(1.6 * 2.005)
+
+
+def test_accepted_old_data_widens_the_human_distance_by_how_far_the_person_can_walk(panda, path_dynamics):
+    cs = constraint_set("paper", panda)
+
+    def make():
+        return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                          SupervisorSettings(), t0=0.5)
+
+    fresh = make().update(0.5, _far_person(0.5)).diagnostics
+    old = make().update(0.5, _far_person(0.5 - 0.015)).diagnostics
+    assert old.state is State.MOVING  # 15 ms is below max_data_age: accepted
+    assert old.t_s == fresh.t_s
+    assert old.s_h - fresh.s_h == pytest.approx(1.6 * 0.015, rel=1e-9)
+    assert fresh.s_h == pytest.approx(1.6 * (0.005 + fresh.t_s), rel=1e-9)

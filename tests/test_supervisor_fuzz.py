@@ -100,11 +100,12 @@ def test_internal_error_keeps_a_finite_command(make_supervisor, monkeypatch):
     sup.update(0.3, far)
 
     def boom(*args, **kwargs):
-        raise RuntimeError("solver exploded")
+        raise RuntimeError("planner exploded")
 
-    monkeypatch.setattr(sup.solver, "solve", boom)
+    # (A solver that raises is a solver fault with a planned stop: tests/test_faults.py.)
+    monkeypatch.setattr(sup.planner, "problem", boom)
     far.stamp = 0.301
     out = sup.update(0.301, far)
-    assert "internal error RuntimeError: solver exploded" in out.diagnostics.reason
+    assert "internal error RuntimeError: planner exploded" in out.diagnostics.reason
     assert out.diagnostics.state is State.STOPPED
     assert np.all(np.isfinite(out.command.q)) and np.all(out.command.qd == 0)

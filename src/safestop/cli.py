@@ -125,14 +125,20 @@ def _study(cfg, args, label: str) -> int:
 
 def cmd_reproduce(args) -> int:
     cfg = default_config()
-    if args.n is not None:
-        if args.n < 1:
+    if args.n is not None or args.approaches is not None:
+        if args.n is not None and args.n < 1:
             raise SystemExit(f"safestop reproduce: --n must be a positive count, got {args.n}")
         from safestop.config import parse_config
 
         data = cfg.model_dump(mode="json")
-        data["study"]["n_simulations"] = args.n
-        cfg = parse_config(data)
+        if args.n is not None:
+            data["study"]["n_simulations"] = args.n
+        if args.approaches is not None:
+            data["study"]["approaches"] = args.approaches
+        try:
+            cfg = parse_config(data, "--approaches")
+        except ConfigError as exc:
+            raise SystemExit(f"safestop reproduce: {exc}") from None
     return _study(cfg, args, "reproduce")
 
 
@@ -171,12 +177,22 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="the paper's study with the default configuration: Table 1, Figs. 2-3")
     _add_study_options(rp, "results")
     rp.add_argument("--n", type=int, default=None, help="simulations per approach and set (default 100)")
+    rp.add_argument("--approaches", nargs="+", default=None, metavar="NAME",
+                    help="approaches to run (default: the paper's 1 and 2; add 3 for the time-optimal stop)")
     rp.set_defaults(func=cmd_reproduce)
 
     st = sub.add_parser("study", help="a study of any configuration file (see 'safestop config')")
     st.add_argument("config", help="YAML configuration")
     _add_study_options(st, "results/study")
     st.set_defaults(func=cmd_study)
+
+    from safestop.faults.command import add_parser as add_faults_parser
+
+    add_faults_parser(sub)
+
+    from safestop.soak.command import add_parser as add_soak_parser
+
+    add_soak_parser(sub)
     return p
 
 

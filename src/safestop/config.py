@@ -2,19 +2,139 @@
 
 ``safestop config`` prints :func:`default_config` as YAML; ``safestop study CONFIG.yaml``
 reads one back with :func:`load_config`. Errors name the field and the value.
+
+Loading never raises anything but :class:`ConfigError`, whose message is one line naming
+each offending field by its dotted path (``supervisor.period``, ``robot.ssl_radii[2]``) and
+showing the offending value. Besides the types and ranges of each field, validation rejects
+what the schema alone would let through and what would otherwise fail later or quietly
+give a different study than the file says (tests/test_config_fuzz.py fuzzes all of this):
+
+- NaN and infinity, for every float;
+- YAML booleans where a number is expected (YAML 1.1 reads ``on``/``yes`` as true, which
+  Pydantic would turn into 1), unordered sets where a list is expected, and keys given
+  twice in one mapping (PyYAML keeps the last one silently);
+- values the simulation objects refuse (a start pose that is not 7 angles inside the Panda's
+  joint limits, a walking profile whose speeds do not cover its path), sizes that exhaust
+  memory (``stop.n_instants``, ``trajectory.n_points``, a tiny ``supervisor.period``), a
+  trajectory shorter than one control period, the same approach or constraint set named
+  twice, and controller gains that make the simulated tracking loop unstable at the
+  control period.
 """
 
 from __future__ import annotations
 
+import cmath
+import json
+import math
+import reprlib
+from functools import lru_cache
+from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Literal, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+_NO_VALUE = object()
+
+#: Largest configuration file read [bytes]: anything bigger is not a configuration.
+MAX_FILE_BYTES = 10 * 2**20
+
+#: Positions (robot base, the person's path) must lie within this distance of the world
+#: origin [m]: a work cell, and squared distances stay far from overflow.
+MAX_POSITION = 1000.0
+
+#: Sub-steps of the plant's integrator per control period (``Plant`` default).
+PLANT_SUBSTEPS = 2
+
+_repr = reprlib.Repr()
+_repr.maxstring = 60
+_repr.maxother = 60
+_repr.maxlong = 40
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = _repr.maxset = _repr.maxfrozenset = 6
+_repr.maxlevel = 3
+_SHOW_CHARS = 100
+
+
+def _show(value: object) -> str:
+    """A short, one-line repr of a value (configuration files can hold huge or nested junk)."""
+    try:
+        text = _repr.repr(value)
+    except Exception:  # noqa: BLE001 - an odd object must not break the error message
+        text = f"<{type(value).__name__}>"
+    text = text if text.isprintable() else repr(text)[1:-1]
+    return text if len(text) <= _SHOW_CHARS else text[:_SHOW_CHARS - 3] + "..."
+
+
+class _FieldError(ValueError):
+    """A validator's complaint about specific fields (paths relative to where it was raised).
+
+    ``at`` is appended to the location Pydantic reports (a field name for a model
+    validator, an index for an element of a tuple field); ``also`` lists the other fields
+    involved; ``value`` is what to show as the offending value.
+    """
+
+    def __init__(self, message: str, *, at: tuple = (), also: tuple = (), value: object = _NO_VALUE) -> None:
+        super().__init__(message)
+        self.at = tuple(at)
+        self.also = tuple(tuple(a) for a in also)
+        self.value = value
+
+
+def _is_number_type(ann) -> bool:
+    return ann is int or ann is float
+
+
+def _check_number(x: object, at: tuple) -> None:
+    if isinstance(x, (bool, bytes, bytearray)):
+        raise _FieldError(f"must be a number, not {type(x).__name__}", at=at, value=x)
+
+
+@lru_cache(maxsize=1)
+def _panda_joint_limits() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    lim = json.loads(resources.files("safestop.data").joinpath("panda_model.json").read_text())["limits"]
+    return tuple(lim["q_min"]), tuple(lim["q_max"])
+
+
+def _check_position(v: tuple[float, ...] | float) -> None:
+    for i, x in enumerate(v if isinstance(v, tuple) else (v,)):
+        if abs(x) > MAX_POSITION:
+            at = (i,) if isinstance(v, tuple) else ()
+            raise _FieldError(f"must be within {MAX_POSITION:g} m of the world origin", at=at, value=x)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _plain_values(cls, v, info: ValidationInfo):
+        """Refuse what Pydantic's lax mode would quietly convert: bools (and bytes) as numbers, sets as lists.
+
+        Numeric strings stay accepted: PyYAML reads ``1e-3`` (no dot) as a string. An empty
+        section (``robot:`` with every key commented out) is the section's defaults.
+        """
+        ann = cls.model_fields[info.field_name].annotation
+        if v is None and isinstance(ann, type) and issubclass(ann, BaseModel):
+            return {}  # a section whose keys are all commented out: its defaults
+        if _is_number_type(ann):
+            _check_number(v, ())
+        elif get_origin(ann) is tuple:
+            if isinstance(v, (set, frozenset, dict)):
+                raise _FieldError(f"must be a list, not a {type(v).__name__}", value=v)
+            args = [a for a in get_args(ann) if a is not Ellipsis]
+            if isinstance(v, (list, tuple)) and args and all(_is_number_type(a) for a in args):
+                for i, x in enumerate(v):
+                    _check_number(x, (i,))
+        return v
 
 
 class RobotConfig(_Strict):
@@ -26,12 +146,18 @@ class RobotConfig(_Strict):
     hand_inertia: bool = False
     ssl_radii: tuple[float, float, float, float] = (0.11, 0.09, 0.09, 0.10)
 
+    @field_validator("base_position")
+    @classmethod
+    def _base_in_cell(cls, v):
+        _check_position(v)
+        return v
+
     @field_validator("ssl_radii")
     @classmethod
     def _radii_positive(cls, v):
         for i, r in enumerate(v):
             if not r >= 0:
-                raise ValueError(f"ssl_radii[{i}] must be >= 0, got {r}")
+                raise _FieldError("must be >= 0", at=(i,), value=r)
         return v
 
 
@@ -46,20 +172,58 @@ class HumanConfig(_Strict):
     t_cruise: float = Field(0.5, ge=0)
     t_turn: float = Field(0.5, gt=0)
 
+    @field_validator("x_path", "y_start", "y_end")
+    @classmethod
+    def _in_cell(cls, v):
+        _check_position(v)
+        return v
+
+    @model_validator(mode="after")
+    def _profile(self):
+        # The rules of WalkingMotion, which refuses anything else (it does not derive one
+        # value from the others, so that a changed value cannot silently change the timing).
+        length = abs(self.y_end - self.y_start)
+        if length == 0.0:
+            raise _FieldError("y_start and y_end must differ", at=("y_start",), also=(("y_end",),),
+                              value=self.y_start)
+        covered = self.v_peak * self.t_accel + self.v_peak * self.t_cruise
+        if abs(covered - length) > 1e-9:
+            hint = length / self.v_peak - self.t_accel
+            fix = f"t_cruise = {hint!r} would" if hint >= 0 else "no t_cruise >= 0 can"
+            raise _FieldError(
+                f"the walking profile covers v_peak * (t_accel + t_cruise) = {covered!r} m but the path "
+                f"|y_end - y_start| is {length!r} m (they must agree within 1e-9 m; with this v_peak and "
+                f"t_accel, {fix} match)",
+                at=("v_peak",), also=(("t_accel",), ("t_cruise",), ("y_start",), ("y_end",)),
+                value={k: getattr(self, k) for k in ("v_peak", "t_accel", "t_cruise", "y_start", "y_end")})
+        return self
+
 
 class TrajectoryConfig(_Strict):
     """Random nominal trajectories."""
 
     start: tuple[float, ...] = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
-    n_points: int = Field(5, ge=1)
+    n_points: int = Field(5, ge=1, le=100)
     duration: float = Field(10.0, gt=0)
     bench_clearance: float = 0.05
+
+    @field_validator("start")
+    @classmethod
+    def _start_pose(cls, v):
+        q_min, q_max = _panda_joint_limits()
+        if len(v) != len(q_min):
+            raise _FieldError(f"must be {len(q_min)} joint angles [rad], not {len(v)}", value=v)
+        for i, (q, lo, hi) in enumerate(zip(v, q_min, q_max)):
+            if not lo <= q <= hi:
+                raise _FieldError(f"is outside the joint limits [{lo}, {hi}] rad", at=(i,), value=q)
+        return v
 
 
 class SupervisorConfig(_Strict):
     """Supervisor timing and ISO/TS 15066 parameters."""
 
-    period: float = Field(1e-3, gt=0)
+    # At least 0.1 ms: the person's motion is tabulated once per walking period at this rate.
+    period: float = Field(1e-3, ge=1e-4)
     reaction_time: float = Field(0.005, ge=0)
     human_speed: float = Field(1.6, ge=0)
     xi: float = Field(0.02, ge=0)
@@ -70,10 +234,10 @@ class SupervisorConfig(_Strict):
     @model_validator(mode="after")
     def _reaction_multiple(self):
         ratio = self.reaction_time / self.period
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError(
-                f"reaction_time ({self.reaction_time}) must be a whole number of periods ({self.period})"
-            )
+        if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9:
+            raise _FieldError(
+                f"reaction_time ({self.reaction_time}) must be a whole number of periods ({self.period})",
+                at=("reaction_time",), also=(("period",),), value=self.reaction_time)
         return self
 
 
@@ -84,13 +248,14 @@ class StopConfig(_Strict):
     w1: float = Field(0.1, ge=0)
     t_min: float = Field(0.01, gt=0)
     t_max: float = Field(2.0, gt=0)
-    n_instants: int = Field(20, ge=2)
+    n_instants: int = Field(20, ge=2, le=10_000)
     solver: Literal["exact", "sqp10"] = "exact"
 
     @model_validator(mode="after")
     def _bounds(self):
         if not self.t_min < self.t_max:
-            raise ValueError(f"t_min ({self.t_min}) must be below t_max ({self.t_max})")
+            raise _FieldError(f"t_min ({self.t_min}) must be below t_max ({self.t_max})",
+                              at=("t_min",), also=(("t_max",),), value=self.t_min)
         return self
 
 
@@ -105,25 +270,63 @@ class SimulationConfig(_Strict):
     optimal_reference_every: int = Field(10, ge=0)
 
 
+_APPROACH_ALIASES = {"1": "path_consistent", "2": "quintic", "3": "time_optimal", "3s": "time_optimal_smooth",
+                     1: "path_consistent", 2: "quintic", 3: "time_optimal"}
+
+
 class StudyConfig(_Strict):
     """A whole study."""
 
     n_simulations: int = Field(100, ge=1)
     first_seed: int = Field(0, ge=0)
     approaches: tuple[Literal["path_consistent", "quintic", "time_optimal", "time_optimal_smooth"], ...] = (
-        "path_consistent", "quintic", "time_optimal")
+        "path_consistent", "quintic")
     constraint_sets: tuple[Literal["paper", "franka"], ...] = ("paper", "franka")
 
     @field_validator("approaches", "constraint_sets", mode="before")
     @classmethod
     def _aliases(cls, v):
-        alias = {"1": "path_consistent", "2": "quintic", "3": "time_optimal", "3s": "time_optimal_smooth",
-                 1: "path_consistent", 2: "quintic", 3: "time_optimal"}
         if isinstance(v, (list, tuple)):
             if len(v) == 0:
                 raise ValueError("must name at least one")
-            return tuple(alias.get(x, x) for x in v)
+            # Only exact str / int aliases: True and 1.0 hash like 1 but are not approach numbers.
+            return tuple(_APPROACH_ALIASES.get(x, x) if type(x) in (str, int) else x for x in v)
         return v
+
+    @field_validator("approaches", "constraint_sets")
+    @classmethod
+    def _distinct(cls, v):
+        for i, x in enumerate(v):
+            if x in v[:i]:
+                raise _FieldError("is named twice (the study would run and count it twice)", at=(i,), value=x)
+        return v
+
+
+def tracking_spectral_radius(kp: float, kd: float, period: float, substeps: int = PLANT_SUBSTEPS) -> float:
+    """Spectral radius of the per-period map of the tracking error of the simulated robot.
+
+    With an exact model the computed-torque controller leaves e'' = -kp e - kd e', the
+    acceleration held over the period while the plant integrates ``substeps`` semi-implicit
+    Euler steps. Above 1 the error grows every period: the simulation would diverge or
+    chatter at the torque limits instead of tracking.
+    """
+    h = period / substeps
+    cols = []
+    for e0, v0 in ((1.0, 0.0), (0.0, 1.0)):
+        u = -kp * e0 - kd * v0
+        e, v = e0, v0
+        for _ in range(substeps):
+            v += h * u
+            e += h * v
+        cols.append((e, v))
+    (a, c), (b, d) = cols
+    tr, det = a + d, a * d - b * c
+    try:
+        disc = cmath.sqrt(tr * tr - 4.0 * det)
+        rho = max(abs((tr + disc) / 2.0), abs((tr - disc) / 2.0))
+    except (ArithmeticError, ValueError):
+        return math.inf
+    return rho if math.isfinite(rho) else math.inf
 
 
 class Config(_Strict):
@@ -137,44 +340,178 @@ class Config(_Strict):
     simulation: SimulationConfig = SimulationConfig()
     study: StudyConfig = StudyConfig()
 
+    @model_validator(mode="after")
+    def _consistent(self):
+        dt = self.supervisor.period
+        if not self.trajectory.duration >= dt:
+            raise _FieldError(f"trajectory.duration ({self.trajectory.duration}) must be at least one "
+                              f"supervisor.period ({dt})", at=("trajectory", "duration"),
+                              also=(("supervisor", "period"),), value=self.trajectory.duration)
+        sim = self.simulation
+        if not sim.ideal_tracking:
+            rho = tracking_spectral_radius(sim.kp, sim.kd, dt)
+            if not rho < 1.0:
+                raise _FieldError(
+                    f"the tracking loop is unstable at this control period (error grows by {rho:.3g} per period; "
+                    f"lower kp or kd, or shorten supervisor.period)",
+                    at=("simulation", "kp"), also=(("simulation", "kd"), ("supervisor", "period")),
+                    value={"kp": sim.kp, "kd": sim.kd, "period": dt})
+        return self
+
 
 class ConfigError(ValueError):
     """A configuration file that does not validate; the message names field and value."""
 
 
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The configuration model at a location, or None (inside a plain field, or unknown)."""
+    model: type[BaseModel] | None = Config
+    for part in loc:
+        field = model.model_fields.get(part) if model is not None and isinstance(part, str) else None
+        ann = field.annotation if field is not None else None
+        model = ann if (get_origin(ann) is None and isinstance(ann, type) and issubclass(ann, BaseModel)) else None
+    return model
+
+
+def _dotted(loc: tuple) -> str:
+    """``('robot', 'ssl_radii', 2)`` -> ``robot.ssl_radii[2]``."""
+    out = ""
+    for i, part in enumerate(loc):
+        if isinstance(part, int) and not isinstance(part, bool) and _model_at(loc[:i]) is None and i > 0:
+            out += f"[{part}]"
+        else:
+            name = part if isinstance(part, str) and part.isprintable() else _show(part)
+            out += f".{name}" if out else name
+    return out or "(top level)"
+
+
+_MAX_LISTED = 5
+
+
 def _format(exc: ValidationError, source: str) -> str:
-    lines = [f"invalid configuration {source}:"]
+    parts: list = []  # messages, and placeholders (tuples) for the unknown keys of a mapping
+    unknown: dict[tuple, list] = {}  # unknown keys, one entry per mapping
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        val = err.get("input")
-        lines.append(f"  {loc}: {err['msg']} (got {val!r})")
-    return "\n".join(lines)
+        loc = tuple(err["loc"])
+        msg = err["msg"]
+        value = err.get("input", _NO_VALUE)
+        if err["type"] == "extra_forbidden":
+            if loc[:-1] not in unknown:
+                unknown[loc[:-1]] = []
+                parts.append(loc[:-1])  # placeholder, filled in below
+            unknown[loc[:-1]].append((loc, value))
+            continue
+        cause = (err.get("ctx") or {}).get("error")
+        paths = [_dotted(loc)]
+        if isinstance(cause, _FieldError):
+            paths = [_dotted(loc + cause.at)] + [_dotted(loc + a) for a in cause.also]
+            msg, value = str(cause), cause.value
+        elif msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        text = f"{', '.join(paths)}: {msg}"
+        if value is not _NO_VALUE:
+            text += f" (got {_show(value)})"
+        parts.append(text)
+    for i, part in enumerate(parts):
+        if isinstance(part, tuple):
+            keys = unknown[part]
+            parent = _model_at(part)
+            expected = f" (expected one of: {', '.join(parent.model_fields)})" if parent else ""
+            text = f"{', '.join(_dotted(loc) for loc, _ in keys)}: unknown key{'s' if len(keys) > 1 else ''}{expected}"
+            if len(keys) == 1:
+                text += f" (got {_show(keys[0][1])})"
+            parts[i] = text
+    more = len(parts) - _MAX_LISTED
+    listed = "; ".join(parts[:_MAX_LISTED]) + (f"; and {more} more" if more > 0 else "")
+    return f"invalid configuration{' ' + source if source else ''}: {listed}"
+
+
+def _source(path: object) -> str:
+    s = str(path)
+    s = s if s.isprintable() else repr(s)
+    return s if len(s) <= 200 else s[:98] + "..." + s[-99:]
 
 
 def parse_config(data: dict | None, source: str = "") -> Config:
     """Validate a mapping into a :class:`Config`, raising :class:`ConfigError`."""
+    source = _source(source) if source else ""
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"invalid configuration {source}: the top level must be a mapping, got {data!r}")
+        raise ConfigError(f"invalid configuration{' ' + source if source else ''}: the top level must be a "
+                          f"mapping of sections ({', '.join(Config.model_fields)}), got {_show(data)}")
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format(exc, source)) from None
+    except RecursionError:
+        raise ConfigError(f"invalid configuration{' ' + source if source else ''}: nested too deeply") from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, except that a key given twice in one mapping is an error."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # unhashable: the base class reports it
+                    continue
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping", node.start_mark,
+                        f"found key {_show(key)} twice (only the last would count)", key_node.start_mark)
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _yaml_problem(exc: Exception) -> str:
+    if isinstance(exc, yaml.MarkedYAMLError):
+        text = "; ".join(str(x) for x in (exc.context, exc.problem) if x) or type(exc).__name__
+        mark = exc.problem_mark or exc.context_mark
+        if mark is not None:
+            text += f" (line {mark.line + 1}, column {mark.column + 1})"
+    else:
+        text = str(exc) or type(exc).__name__
+    text = " ".join(text.split())
+    return text if text.isprintable() else repr(text)
 
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a YAML configuration file."""
-    p = Path(path)
     try:
-        text = p.read_text()
+        p = Path(path)
+    except TypeError:
+        raise ConfigError(f"configuration path must be a file name, got {_show(path)}") from None
+    src = _source(path)
+    if not str(path):
+        raise ConfigError("no configuration file given (empty path)")
+    try:
+        with p.open("rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read configuration {p}: {exc.strerror}") from None
+        raise ConfigError(f"cannot read configuration {src}: {exc.strerror or exc}") from None
+    except ValueError as exc:  # an embedded NUL byte
+        raise ConfigError(f"cannot read configuration {src}: {exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(f"configuration {src} is larger than {MAX_FILE_BYTES // 2**20} MiB: not a configuration")
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"configuration {p} is not valid YAML: {exc}") from None
-    return parse_config(data, str(p))
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"configuration {src} is not UTF-8 text (byte {raw[exc.start]:#04x} at offset "
+                          f"{exc.start})") from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
+    except RecursionError:
+        raise ConfigError(f"configuration {src} is not valid YAML: nested too deeply") from None
+    except Exception as exc:  # noqa: BLE001 - PyYAML's constructors raise ValueError, AttributeError...
+        raise ConfigError(f"configuration {src} is not valid YAML: {_yaml_problem(exc)}") from None
+    return parse_config(data, src)
 
 
 def default_config() -> Config:

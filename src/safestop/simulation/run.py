@@ -9,22 +9,23 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from safestop.geometry.distance_kernel import pairwise_distances
+from safestop.geometry.distance_kernel import closest_pair
 from safestop.human import HumanMotion, WalkingMotion
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.paths.quintic_path import QuinticPath
 from safestop.robot.dynamics import rnea
-from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.robot.model import RobotModel
 from safestop.simulation.plant import ComputedTorqueController, ControllerGains, Plant
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.planners import default_chain, make_planner
 from safestop.stops.solvers import ExactSolver, SQPSolver
 from safestop.stops.verify import verify_stop
+from safestop.supervisor.reasons import reason_key
 from safestop.supervisor.supervisor import (
     STATE_CODES,
     HumanObservation,
@@ -34,6 +35,8 @@ from safestop.supervisor.supervisor import (
 )
 
 MOVING_STATES = (State.MOVING, State.REACTING, State.STOPPING, State.RESUMING)
+_ON_LAW = (State.MOVING, State.RESUMING)
+_HALTING = (State.REACTING, State.STOPPING, State.STOPPED)
 
 
 @dataclass
@@ -57,6 +60,10 @@ class SimulationOptions:
     optimal_reference_every
         Every this many safety checks, also compute the time-optimal stop from the same
         state and record the ratio of the approach's t_s to it (0: never).
+    drive_limit
+        Optional callable t -> tau_max [N m], what the drives can deliver at ``t`` (fault
+        injection: torque limits lowered at run time; the controller saturates there). The
+        supervisor keeps planning with its constraint set. Ignored with ``ideal_tracking``.
     """
 
     time_cap: float = 120.0
@@ -66,14 +73,18 @@ class SimulationOptions:
     verify_stops: bool = True
     record: bool = True
     optimal_reference_every: int = 10
+    drive_limit: Callable[[float], np.ndarray] | None = None
 
 
 @dataclass
 class RunResult:
-    """Time series (columns of equal length) and the summary metrics."""
+    """Time series (columns of equal length), the summary metrics, and the stops started
+    per cause (:func:`~safestop.supervisor.reasons.reason_key` of the reason, emergency
+    holds included)."""
 
     series: dict[str, np.ndarray]
     summary: dict
+    stop_reasons: dict[str, int] = field(default_factory=dict)
 
 
 class _HumanTable:
@@ -137,7 +148,6 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     wall0 = time.perf_counter()
     if chain is None:
         chain = default_chain(robot)
-    zero_qd = np.zeros(robot.nq)
     pd = pd if pd is not None else PathDynamics(robot, path, chain=chain)
     planner = make_planner(approach, pd, constraints, chain=chain)
     reference = None
@@ -153,6 +163,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     ctrl = ComputedTorqueController(robot, options.gains)
     data = robot.create_data()
     r_v = robot.ssl_radii
+    ssl_index = np.ascontiguousarray(robot.ssl_point_index, dtype=np.int64)
     ns = robot.n_ssl
 
     rec = options.record
@@ -168,6 +179,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     rsz_moving: list[np.ndarray] = []
     solve_times: list[float] = []
     done_t = math.nan
+    stop_reasons: dict[str, int] = {}
+    fail_safe_cycles = 0
+    prev_state = sup.state
     has_pose = hasattr(human, "pose")
     table = _HumanTable(human, dt)
     for k in range(n_max):
@@ -178,6 +192,14 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         q_meas = plant.q
         out = sup.update(t, seen, q_meas)
         cmd, dg = out.command, out.diagnostics
+        if dg.state in _HALTING and prev_state in _ON_LAW:
+            key = reason_key(dg.reason)
+            stop_reasons[key] = stop_reasons.get(key, 0) + 1
+        prev_state = dg.state
+        if dg.reason.startswith("fail-safe"):
+            fail_safe_cycles += 1
+        if options.drive_limit is not None:
+            ctrl.tau_max = np.asarray(options.drive_limit(t), dtype=float)
         if options.ideal_tracking:
             plant.q, plant.qd = cmd.q.copy(), cmd.qd.copy()
             tau = rnea(robot, data, cmd.q, cmd.qd, cmd.qdd)
@@ -187,14 +209,12 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         if sat.any():
             sat_count += int(sat.sum())
             sat_cycles += 1
-        track = float(np.max(np.abs(cmd.q - plant.q)))
+        track = float(np.abs(cmd.q - plant.q).max())
         max_track = max(max_track, track)
-        # True clearance between the robot's and the person's SSL surfaces.
-        pts = chain.point_kinematics(plant.q, zero_qd)[0] if chain is not None else frame_points(robot, data, plant.q)
-        a_r, b_r = ssl_segments(robot, pts)
-        d = pairwise_distances(a_r, b_r, h_a, h_b)
-        clear = float(np.min(d - r_v[:, None] - h_r[None, :]))
-        moving = dg.state in MOVING_STATES and float(np.max(np.abs(plant.qd))) > 1e-6
+        # True clearance between the robot's and the person's SSL surfaces (the supervisor's
+        # forward kinematics at the measured q is reused: same configuration, same points).
+        clear = closest_pair(sup.robot_points(plant.q), ssl_index, h_a, h_b, r_v, h_r)[0]
+        moving = dg.state in MOVING_STATES and float(np.abs(plant.qd).max()) > 1e-6
         if moving:
             min_clear_moving = min(min_clear_moving, clear)
             if clear < 0:
@@ -270,6 +290,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "ts_ratio_to_optimal_median": float(np.median(sup.ts_ratios)) if sup.ts_ratios else float("nan"),
         "ts_ratio_to_optimal_min": float(np.min(sup.ts_ratios)) if sup.ts_ratios else float("nan"),
         "optimal_fallbacks": int(sup.n_fallbacks),
+        "stops_fail_safe": int(sum(n for r, n in stop_reasons.items() if r.startswith("fail-safe"))),
+        "fail_safe_cycles": int(fail_safe_cycles),
+        "solver_faults": int(getattr(sup, "n_solver_faults", 0)),
         "cycles": int(k + 1),
         "wall_seconds": float(wall),
         "verify_seconds": float(time.perf_counter() - wall0 - wall),
@@ -279,4 +302,4 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         series = {k2: np.asarray(v) for k2, v in cols.items()}
         for k2, v in arr.items():
             series[k2] = np.asarray(v)
-    return RunResult(series, summary)
+    return RunResult(series, summary, stop_reasons)

@@ -21,10 +21,10 @@ from enum import Enum
 
 import numpy as np
 
-from safestop.geometry.distance_kernel import pairwise_distances
+from safestop.geometry.distance_kernel import closest_pair
 from safestop.paths.path_dynamics import PathDynamics
-from safestop.robot.kinematics import frame_points, ssl_segments
-from safestop.separation.protective_distance import SeparationParameters, danger_test
+from safestop.robot.kinematics import frame_points
+from safestop.separation.protective_distance import SeparationParameters
 from safestop.stops.base import Stop
 from safestop.stops.planners import StopPlanner, default_chain
 from safestop.stops.solvers import ExactSolver, SQPSolver
@@ -136,6 +136,8 @@ class _Check:
     danger: bool
     flagged: bool
     seconds: float
+    law: TimingLaw | None = None
+    fault: str = ""
 
 
 class Supervisor:
@@ -181,7 +183,9 @@ class Supervisor:
         self.reference_every = max(int(reference_every), 1)
         self.ts_ratios: list[float] = []
         self.n_fallbacks = 0
+        self.n_solver_faults = 0
         self._n_checks = 0
+        self._last_command_gamma = 0.0
         self._last_t: float | None = float(t0) - self.settings.period
         self._last_command_q: np.ndarray | None = None
         self._last: _Check | None = None
@@ -190,6 +194,11 @@ class Supervisor:
         self._data = self.robot.create_data()
         self._chain = default_chain(self.robot)
         self._zero_qd = np.zeros(self.robot.nq)
+        self._fk_key: bytes | None = None
+        # (time, t_s) of the last two successful solves, for the solver's warm start.
+        self._history: tuple[float, float, float, float] = (math.nan,) * 4
+        self._ssl_index = np.ascontiguousarray(self.robot.ssl_point_index, dtype=np.int64)
+        self._fk_points: np.ndarray | None = None
         self._r_v = self.robot.ssl_radii
         self._eps = 1e-9
 
@@ -200,8 +209,11 @@ class Supervisor:
 
         Never raises: a time that is not finite or goes backwards, a measured robot state that
         is not a finite (nq,) vector, and bad human data all start a stop (fail-safe) with
-        the reason in :attr:`Diagnostics.reason`; so does an unexpected internal error, after
-        which the supervisor keeps the robot on the stop it was executing or holds it.
+        the reason in :attr:`Diagnostics.reason`; so does a solver that raises or returns an
+        unusable t_s (not finite, not in [0, t_max], or infeasible), which executes the stop
+        planned one cycle earlier or, without one, the stop of duration t_max; and so does an
+        unexpected internal error, after which the supervisor keeps the robot on the stop it
+        was executing or holds it.
         """
         t, time_problem = self._checked_time(t)
         q_measured, robot_problem = self._checked_robot_state(q_measured)
@@ -250,9 +262,15 @@ class Supervisor:
                 q, qd, qdd = self.stop.state_at(max(t, self.stop.t_start))
                 cmd = Command(q, qd, qdd, math.nan)
             else:
+                on_path = self.state in (State.MOVING, State.RESUMING) and self._last_command_q is not None
                 self.state = State.STOPPED
                 q = self._last_command_q if self._last_command_q is not None else self.path.q(0.0)
                 self._rest_q = np.array(q, dtype=float)
+                if on_path:
+                    # Held at the last path reference: resume from that point of the path (not
+                    # from the rest point of an earlier stop, which would make the reference jump).
+                    self._rest_gamma = self._last_command_gamma
+                    self.law = HoldLaw(self._rest_gamma)
                 cmd = Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), math.nan)
         except Exception:  # noqa: BLE001
             q = self._last_command_q if self._last_command_q is not None else np.zeros(n)
@@ -280,7 +298,7 @@ class Supervisor:
                 chk = self._check(t, self.law, human if not bad else None, q_measured)
                 checked = True
                 if bad or chk.danger:
-                    self.reason = bad or (
+                    self.reason = bad or chk.fault or (
                         f"danger: robot SSL {chk.pair[0] + 1} / human SSL {chk.pair[1] + 1}, "
                         f"margin {chk.margin:.3f} m")
                     self.state = State.REACTING
@@ -302,10 +320,13 @@ class Supervisor:
                         self.state = State.RESUMING
                         self.law = law
                         self.reason = ""
+                    elif chk.fault:
+                        self.reason = chk.fault
         elif input_problem:
             self.reason = input_problem
         cmd = self._command(t)
         self._last_command_q = cmd.q
+        self._last_command_gamma = cmd.gamma
         return SupervisorOutput(cmd, self._diagnostics(t, checked))
 
     # --- pieces -----------------------------------------------------------------------
@@ -338,15 +359,23 @@ class Supervisor:
             return f"fail-safe: human data from the future ({-age * 1e3:.1f} ms ahead)"
         return ""
 
-    def _robot_segments(self, q_measured: np.ndarray | None, gamma: float):
-        q = q_measured
-        if q is None or not math.isfinite(float(np.sum(q))):
-            q = self.path.state(gamma)[0]
+    def robot_points(self, q: np.ndarray) -> np.ndarray:
+        """World positions of the robot's point frames at ``q``, (n_points, 3).
+
+        The last result is kept: a simulation that measures the true clearance at the
+        configuration the supervisor has just checked gets it without a second forward
+        kinematics.
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        key = q.tobytes()
+        if key == self._fk_key:
+            return self._fk_points
         if self._chain is not None:
-            pts = self._chain.point_kinematics(np.ascontiguousarray(q, dtype=float), self._zero_qd)[0]
+            pts = self._chain.point_kinematics(q, self._zero_qd)[0]
         else:
             pts = frame_points(self.robot, self._data, q)
-        return ssl_segments(self.robot, pts)
+        self._fk_key, self._fk_points = key, pts
+        return pts
 
     def _check(self, t: float, law: TimingLaw, human: HumanObservation | None,
                q_measured: np.ndarray | None) -> _Check:
@@ -360,12 +389,27 @@ class Supervisor:
             g, gd, gdd = 1.0, 0.0, 0.0
         t_solve = time.perf_counter()
         problem = self.planner.problem(t_star, g, gd, gdd)
-        res = self.solver.solve(problem, self.t_prev)
+        t_s, flagged, fault = self._solve(problem, self._hint(t))
         # Building the problem is part of the solve (approach 3 integrates its stop there).
         solve_seconds = time.perf_counter() - t_solve
-        self.t_prev = res.t_s
-        if res.flagged:
-            self.n_flagged += 1
+        if fault:
+            self.n_solver_faults += 1
+            prev = self._last
+            if (prev is not None and prev.law is law and not prev.danger and not prev.fault
+                    and prev.stop.t_start >= t - self._eps):
+                # The stop planned one cycle ago under the same law passed its check: executing it
+                # is what a detection one cycle earlier would have done.
+                chk = _Check(prev.t_s, prev.stop, prev.r_sz, prev.s_h, -math.inf, math.nan, (-1, -1), True, True,
+                             solve_seconds, law, fault)
+                self._last = chk
+                return chk
+            # Otherwise the upper bound, the fail-safe choice of DEFAULTS.md.
+            t_s, flagged = self.solver.settings.t_max, True
+        else:
+            self.t_prev = t_s
+            self._history = (self._history[2], self._history[3], t, t_s) if not flagged else (math.nan,) * 4
+            if flagged:
+                self.n_flagged += 1
         if getattr(problem, "fallback", None) is not None:
             self.n_fallbacks += 1
         self._n_checks += 1
@@ -373,24 +417,65 @@ class Supervisor:
             ref = self.reference.problem(t_star, g, gd, gdd)
             t_opt = ref.t_opt
             # Only where the bound t_min does not decide the approach's t_s.
-            if t_opt > 0.0 and res.t_s > self.solver.settings.t_min * (1 + 1e-9) and not res.flagged:
-                self.ts_ratios.append(res.t_s / t_opt)
-        stop = problem.stop(res.t_s)
+            if t_opt > 0.0 and t_s > self.solver.settings.t_min * (1 + 1e-9) and not flagged:
+                self.ts_ratios.append(t_s / t_opt)
+        stop = problem.stop(t_s)
         s_r = self.pd.swept_distance(g0, g)
         s_s = stop.stopping_distance()
         r_sz = sep.safety_zone_radii(self._r_v, s_r, s_s)
-        s_h = sep.human_distance(res.t_s)
-        if human is None:
+        # S_h covers the stop that will run (approach 3's braking law sets its own duration),
+        # and the age of the data: the person may have walked v_h (t - stamp) since it was taken.
+        s_h = sep.human_distance(stop.t_s)
+        if human is not None:
+            s_h += sep.human_speed * max(t - float(human.stamp), 0.0)
+        if human is None or fault:
             margin, dist, pair, danger = -math.inf, math.nan, (-1, -1), True
         else:
-            a, b = self._robot_segments(q_measured, g0)
-            d = pairwise_distances(a, b, np.ascontiguousarray(human.a, dtype=float),
-                                   np.ascontiguousarray(human.b, dtype=float))
-            test = danger_test(d, r_sz, np.asarray(human.radius, float), s_h)
-            margin, dist, pair, danger = test.margin, test.distance, test.pair, test.danger
-        chk = _Check(res.t_s, stop, r_sz, s_h, margin, dist, pair, danger, res.flagged, solve_seconds)
+            q = q_measured  # finite (nq,) when given: _checked_robot_state
+            if q is None:
+                q = self.path.state(g0)[0]
+            # The SSM test of danger_test, fused with the segment distances in one compiled call.
+            margin, k, j, dist = closest_pair(self.robot_points(q), self._ssl_index,
+                                              np.ascontiguousarray(human.a, dtype=float),
+                                              np.ascontiguousarray(human.b, dtype=float), r_sz,
+                                              np.asarray(human.radius, float) + s_h)
+            pair, danger = (k, j), margin < 0.0
+        chk = _Check(t_s, stop, r_sz, s_h, margin, dist, pair, danger, flagged, solve_seconds, law, fault)
         self._last = chk
         return chk
+
+    def _hint(self, t: float) -> float:
+        """A guess of this cycle's t_s for the solver's warm start.
+
+        After two solves on the two cycles before this one, the linear extrapolation of t_s
+        (typically within 1e-5 s of the new t_s while t_s itself moves by 1e-4 s per cycle);
+        otherwise t_s,prev. The guess only decides where the refinement starts.
+        """
+        t2, ts2, t1, ts1 = self._history
+        dt = self.settings.period
+        if abs(t - t1 - dt) < 1e-3 * dt and abs(t1 - t2 - dt) < 1e-3 * dt:
+            return 2.0 * ts1 - ts2
+        return self.t_prev
+
+    def _solve(self, problem, hint: float) -> tuple[float, bool, str]:
+        """The solver's ``(t_s, flagged)`` checked, plus ``''`` or why it cannot be used.
+
+        A solver that raises, or returns a t_s that is not finite, not positive or above
+        t_max, or an unflagged t_s that breaks the constraints (re-checked here, one
+        feasibility test), is a fault: :meth:`_check` then plans a fail-safe stop.
+        """
+        try:
+            res = self.solver.solve(problem, self.t_prev, hint=hint)
+            t_s, flagged = float(res.t_s), bool(res.flagged)
+        except Exception as exc:  # noqa: BLE001 - any solver failure is a fault, not a crash
+            return math.nan, True, f"fail-safe: solver error {type(exc).__name__}: {exc}"
+        t_max = self.solver.settings.t_max
+        # t_s = 0 is the time-optimal braking of a robot already at rest.
+        if not 0.0 <= t_s <= t_max * (1 + 1e-9):  # NaN fails too
+            return t_s, True, f"fail-safe: solver returned an out-of-range t_s = {t_s!r} s (allowed: [0, {t_max}] s)"
+        if not flagged and not problem.is_feasible(t_s):
+            return t_s, True, f"fail-safe: solver returned an infeasible t_s = {t_s:.4f} s"
+        return t_s, flagged, ""
 
     def _enter_stopped(self) -> None:
         self.state = State.STOPPED
@@ -412,8 +497,7 @@ class Supervisor:
             n = self.robot.nq
             return Command(self._rest_q.copy(), np.zeros(n), np.zeros(n), self._rest_gamma)
         g, gd, gdd = self.law.state(t)
-        q, dq, ddq = self.path.state(g)
-        return Command(q, dq * gd, dq * gdd + ddq * (gd * gd), g)
+        return Command(*self.path.joint_reference(g, gd, gdd), g)
 
     def _diagnostics(self, t: float, checked: bool) -> Diagnostics:
         c = self._last

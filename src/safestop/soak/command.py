@@ -1,0 +1,70 @@
+"""``safestop soak``: the command line of the soak test."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("soak", help="hours of simulated continuous operation: memory, cycle time, invariants")
+    p.add_argument("--hours", type=float, default=1.0, help="simulated hours (default 1.0)")
+    p.add_argument("--seed", type=int, default=0, help="task i draws its trajectory with seed seed*1e6 + i")
+    p.add_argument("--approach", default="path_consistent", help="path_consistent (1), quintic (2), time_optimal (3)")
+    p.add_argument("--constraints", default="paper", choices=["paper", "franka"])
+    p.add_argument("--solver", default=None, choices=["exact", "sqp10"])
+    p.add_argument("--config", help="YAML configuration (see 'safestop config')")
+    p.add_argument("--sample-every", type=float, default=10.0, help="simulated seconds per sample (default 10)")
+    p.add_argument("--out", default="results/soak", help="output folder (default results/soak)")
+    p.add_argument("--start-at-rest", action="store_true",
+                   help="start each task at rest behind the supervisor's resume check (default: on the nominal law)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_soak)
+    return p
+
+
+def cmd_soak(args) -> int:
+    """Run the soak; exit status 1 when an invariant was violated."""
+    from safestop.cli import _writable_dir
+    from safestop.config import default_config, load_config
+    from safestop.stops.planners import approach_name
+
+    try:
+        approach = approach_name(args.approach)
+    except ValueError as exc:
+        raise SystemExit(f"safestop soak: --approach: {exc}") from None
+    if not (math.isfinite(args.hours) and args.hours > 0):
+        raise SystemExit(f"safestop soak: --hours must be a positive number, got {args.hours}")
+    if args.seed < 0:
+        raise SystemExit(f"safestop soak: --seed must be >= 0, got {args.seed}")
+    cfg = load_config(args.config) if args.config else default_config()
+    if not (math.isfinite(args.sample_every) and args.sample_every >= cfg.supervisor.period):
+        raise SystemExit(f"safestop soak: --sample-every must be at least one period "
+                         f"({cfg.supervisor.period} s), got {args.sample_every}")
+    out = _writable_dir(args.out)
+
+    from safestop.soak.runner import run_soak
+
+    res = run_soak(cfg, hours=args.hours, seed=args.seed, approach=approach, constraints=args.constraints,
+                   solver=args.solver, sample_every=args.sample_every, out=out, progress=not args.no_progress,
+                   start_at_rest=args.start_at_rest)
+    s = res.summary
+    m, c, v = s["memory"], s["cycle_time_us"], s["solve_time_us"]
+    inv = {k: n for k, n in s["invariants"].items() if k != "ok"}
+    print(f"soak {s['approach']} ({s['constraints']} limits, solver {s['solver']}), seed {s['seed']}"
+          f"{', tasks start at rest' if s['start_at_rest'] else ''}: "
+          f"{s['hours_simulated']:.3g} h simulated in {s['wall_seconds']:.0f} s wall "
+          f"({s['real_time_factor']:.1f}x real time)")
+    print(f"  tasks {s['tasks_completed']} completed of {s['tasks_started']}, stops {s['stops']} "
+          f"(verified {s['verified_stops']}, worst torque ratio {s['worst_torque_ratio']:.4f}), "
+          f"min clearance moving {s['min_clearance_moving_m']:.3f} m")
+    print(f"  memory: RSS {m['rss_first_mb']:.1f} -> {m['rss_last_mb']:.1f} MB, "
+          f"{m['rss_growth_mb_per_hour']:+.2f} MB/h after warm-up; Python heap "
+          f"{m['python_blocks_growth_per_hour']:+.0f} blocks/h")
+    print(f"  cycle: mean {c['mean']:.0f} us, p99 {c['p99']:.0f} us, max {c['max']:.0f} us; mean drift first to "
+          f"last quarter {c['mean_drift']['drift_percent']:+.1f} %; solve mean {v['mean']:.0f} us, "
+          f"p99 {v['p99']:.0f} us")
+    print("  invariants: " + ("all held" if s["invariants"]["ok"] else
+                              "VIOLATED " + ", ".join(f"{k} {n}" for k, n in inv.items() if n)))
+    print(f"  wrote {', '.join(str(p) for p in res.paths.values())}")
+    return 0 if s["invariants"]["ok"] else 1

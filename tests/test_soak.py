@@ -1,0 +1,134 @@
+"""The soak test, over a few simulated seconds: tasks chain, samples are written, invariants hold."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from safestop.cli import main
+from safestop.config import default_config, parse_config
+from safestop.soak import Soak, rss_bytes, write_soak
+from safestop.soak import runner as soak_runner
+
+
+def short_tasks() -> dict:
+    """One random point in 2 s per task, so that a few seconds hold several tasks."""
+    d = default_config().model_dump(mode="json")
+    d["trajectory"].update(n_points=1, duration=2.0)
+    return d
+
+
+@pytest.fixture(scope="module")
+def soak_result(tmp_path_factory):
+    cfg = parse_config(short_tasks())
+    res = Soak(cfg, seed=3, sample_every=2.0).run(8.0 / 3600.0)
+    out = tmp_path_factory.mktemp("soak")
+    write_soak(res, out)
+    return res, out
+
+
+def test_tasks_chain_continuously_and_invariants_hold(soak_result):
+    res, _ = soak_result
+    s = res.summary
+    assert s["cycles"] == 8000 and s["samples"] == 4
+    assert s["tasks_completed"] >= 2
+    inv = s["invariants"]
+    assert inv["ok"], s["first_violations"]
+    assert all(n == 0 for k, n in inv.items() if k != "ok")
+    # One continuous time: each task starts the cycle after the last one ended.
+    for a, b in zip(res.tasks, res.tasks[1:]):
+        assert b["t_start"] == pytest.approx(a["t_end"] + 1e-3)
+    assert res.tasks[-1]["t_end"] == pytest.approx(8.0)
+    # Every executed stop was verified; none breaks the torque limits.
+    assert s["verified_stops"] == s["stops"]
+    assert s["worst_torque_ratio"] <= 1.0 + 1e-3
+    assert s["min_clearance_moving_m"] > 0
+    assert len({t["seed"] for t in res.tasks}) == len(res.tasks)
+
+
+def test_samples_summary_and_figure_are_written(soak_result):
+    res, out = soak_result
+    rows = list(csv.DictReader((out / "samples.csv").open()))
+    assert len(rows) == 4
+    assert [float(r["t_sim_s"]) for r in rows] == pytest.approx([2.0, 4.0, 6.0, 8.0])
+    for r in rows:
+        assert float(r["rss_mb"]) > 10 and int(r["python_blocks"]) > 0
+        assert 0 < float(r["cycle_mean_us"]) <= float(r["cycle_p99_us"]) <= float(r["cycle_max_us"])
+        assert int(r["cycles"]) == 2000
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("rss_growth_mb_per_hour", "python_blocks_growth_per_hour"):
+        assert key in summary["memory"]
+    assert np.isfinite(summary["cycle_time_us"]["mean_drift"]["drift_percent"])
+    assert summary["invariants"]["ok"] is True
+    assert len(list(csv.DictReader((out / "tasks.csv").open()))) == len(res.tasks)
+    assert (out / "soak.png").stat().st_size > 10_000
+    assert rss_bytes() > 10 * 2**20
+
+
+def test_a_supervisor_that_raises_is_a_violation(monkeypatch):
+    calls = {"n": 0}
+    update = soak_runner.Supervisor.update
+
+    def flaky(self, t, human, q=None):
+        calls["n"] += 1
+        if calls["n"] == 500:
+            raise RuntimeError("injected")
+        return update(self, t, human, q)
+
+    monkeypatch.setattr(soak_runner.Supervisor, "update", flaky)
+    res = Soak(parse_config(short_tasks()), sample_every=1.0).run(1.0 / 3600.0)
+    inv = res.summary["invariants"]
+    assert not inv["ok"] and inv["supervisor_raised"] == 1
+    assert res.summary["first_violations"][0]["message"] == "RuntimeError: injected"
+
+
+def test_soak_command_line(tmp_path, capsys):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(short_tasks()))
+    out = tmp_path / "soak"
+    rc = main(["soak", "--hours", str(3.0 / 3600.0), "--config", str(cfg), "--sample-every", "1",
+               "--out", str(out), "--no-progress"])
+    assert rc == 0
+    assert "invariants: all held" in capsys.readouterr().out
+    assert len(list(csv.DictReader((out / "samples.csv").open()))) == 3
+    for bad, words in [(["--hours", "0"], "--hours"), (["--approach", "teleport"], "--approach"),
+                       (["--seed", "-1"], "--seed"), (["--sample-every", "0"], "--sample-every")]:
+        with pytest.raises(SystemExit, match=words):
+            main(["soak", *bad, "--out", str(out)])
+
+
+@pytest.mark.parametrize("at_rest", [False, True])
+def test_a_task_that_starts_next_to_the_person(at_rest):
+    # The soak found it: a task that starts with the person inside the protective distance
+    # moves for t_r + t_s before it stops (the supervisor starts on the nominal law). Held at
+    # rest behind the resume check, the robot does not move until the person has gone.
+    soak = Soak(parse_config(short_tasks()), start_at_rest=at_rest)
+    start = np.array(soak.cfg.trajectory.start)
+    sup = soak._new_task(0, start, 0.0).sup
+    tcp = soak.chain.point_kinematics(start, np.zeros(7))[0][-1] if soak.chain is not None else \
+        soak_runner.frame_points(soak.robot, soak.robot.create_data(), start)[-1]
+    moved = 0.0
+    for k in range(40):
+        t = k * 1e-3
+        out = sup.update(t, soak_runner.HumanObservation(tcp[None] + [0.15, 0, 0], tcp[None] + [0.15, 0, 0],
+                                                         np.array([0.1]), t), start)
+        moved = max(moved, float(np.abs(out.command.qd).max()), float(np.abs(out.command.q - start).max()) - 1e-9)
+    if at_rest:
+        assert moved == 0.0 and out.diagnostics.state is soak_runner.State.STOPPED
+        far = np.array([[5.0, 5.0, 1.0]])
+        for k in range(40, 60):
+            t = k * 1e-3
+            out = sup.update(t, soak_runner.HumanObservation(far, far, np.array([0.1]), t), start)
+        assert out.diagnostics.state is soak_runner.State.RESUMING
+    else:
+        assert moved > 0.0 and sup.n_stops == 1
+
+
+def test_tasks_started_at_rest_still_complete():
+    res = Soak(parse_config(short_tasks()), seed=3, sample_every=2.0, start_at_rest=True).run(6.0 / 3600.0)
+    assert res.summary["invariants"]["ok"], res.summary["first_violations"]
+    assert res.summary["tasks_completed"] >= 1 and res.summary["start_at_rest"] is True
