@@ -119,3 +119,22 @@ def test_accepted_old_data_widens_the_human_distance_by_how_far_the_person_can_w
     assert old.t_s == fresh.t_s
     assert old.s_h - fresh.s_h == pytest.approx(1.6 * 0.015, rel=1e-9)
     assert fresh.s_h == pytest.approx(1.6 * (0.005 + fresh.t_s), rel=1e-9)
+
+
+def test_a_supervisor_started_stopped_moves_only_once_a_check_passes(panda, path_dynamics, sample):
+    cs = constraint_set("paper", panda)
+
+    def make():
+        return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                          SupervisorSettings(), start_stopped=True)
+
+    near = _run(make(), _near_person, 0.0, 0.3)
+    assert all(o.diagnostics.state is State.STOPPED for o in near)
+    for o in near:
+        np.testing.assert_allclose(o.command.q, sample.path.q(0.0), atol=0)
+        np.testing.assert_allclose(o.command.qd, 0.0, atol=0)
+    far = _run(make(), _far_person, 0.0, 0.3)
+    assert far[0].diagnostics.state is State.RESUMING
+    assert far[-1].command.gamma > 0.0
+    # The resume blend starts from rest: no jump in speed.
+    assert np.linalg.norm(far[0].command.qd) < 1e-9

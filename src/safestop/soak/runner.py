@@ -56,7 +56,6 @@ from safestop.simulation.run import MOVING_STATES, _HumanTable
 from safestop.stops.planners import approach_name, default_chain, make_planner
 from safestop.stops.verify import verify_stop
 from safestop.supervisor.supervisor import HumanObservation, State, Supervisor
-from safestop.timing.laws import HoldLaw
 
 #: Log-spaced histogram of cycle times (1 us to 10 s) for whole-run percentiles in constant memory.
 _HIST_EDGES = np.logspace(-6, 1, 701)
@@ -97,22 +96,6 @@ class SoakResult:
     tasks: list[dict]
     summary: dict
     paths: dict[str, Path] = field(default_factory=dict)
-
-
-def _hold_at_start(sup: Supervisor, q0: np.ndarray) -> None:
-    """Put a fresh supervisor at rest at gamma = 0, as if a stop had ended there.
-
-    The supervisor has no public way to start a task through its resume check, so this sets
-    the three pieces of its state that ``stopped`` reads (the rest pose, its gamma, the hold
-    law). Proposed instead: a ``Supervisor(start_stopped=True)`` option.
-    """
-    for name in ("_rest_q", "_rest_gamma", "law", "state"):
-        if not hasattr(sup, name):
-            raise RuntimeError(f"Supervisor has no attribute {name!r}: start_at_rest needs updating")
-    sup.state = State.STOPPED
-    sup.law = HoldLaw(0.0)
-    sup._rest_gamma = 0.0
-    sup._rest_q = np.array(q0, dtype=float)
 
 
 class _Records:
@@ -233,9 +216,8 @@ class Soak:
         if self.options.optimal_reference_every > 0 and planner.name != "time_optimal":
             reference = make_planner("time_optimal", pd, self.constraints)
         sup = Supervisor(pd, planner, self.solver, self.settings, reference=reference,
-                         reference_every=self.options.optimal_reference_every, t0=t0)
-        if self.start_at_rest:
-            _hold_at_start(sup, sample.path.q(0.0))
+                         reference_every=self.options.optimal_reference_every, t0=t0,
+                         start_stopped=self.start_at_rest)
         return _Task(index, seed, sample, pd, sup, t0, time.perf_counter() - w0)
 
     def _finish_task(self, task: _Task, t_end: float, completed: bool) -> dict:

@@ -160,11 +160,16 @@ class Supervisor:
         ``reference_every`` checks; the ratios t_s / t_s,opt are kept in :attr:`ts_ratios`.
     t0
         Time of the first cycle, when the nominal law starts at gamma = 0.
+    start_stopped
+        Start at rest at gamma = 0 behind the resume check (the robot moves only once a check
+        passes), instead of on the nominal law at ``t0`` (the paper's study). Use it for tasks
+        that begin while a person may already be close.
     """
 
     def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
                  settings: SupervisorSettings | None = None, t_prev0: float | None = None,
-                 reference: StopPlanner | None = None, reference_every: int = 10, t0: float = 0.0) -> None:
+                 reference: StopPlanner | None = None, reference_every: int = 10, t0: float = 0.0,
+                 start_stopped: bool = False) -> None:
         self.pd = pd
         self.path = pd.path
         self.robot = pd.robot
@@ -191,6 +196,10 @@ class Supervisor:
         self._last: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
+        if start_stopped:
+            self.state = State.STOPPED
+            self.law = HoldLaw(0.0)
+            self._rest_q = np.array(self.path.q(0.0), dtype=float)
         self._data = self.robot.create_data()
         self._chain = default_chain(self.robot)
         self._zero_qd = np.zeros(self.robot.nq)
