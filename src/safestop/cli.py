@@ -68,6 +68,8 @@ def cmd_run(args) -> int:
     res.summary.update(seed=args.seed, rejected_trajectories=sample.rejected)
     paths = write_run(res, out)
     fig = plot_run(res.series, res.summary, out / "fig2.png", sample.path.waypoint_gammas())
+    # The configuration beside the run, so that 'safestop replay' rebuilds the same scene.
+    (out / "config.yaml").write_text(config_to_yaml(cfg))
     s = res.summary
     print(f"approach {s['approach']} ({s['constraints']} limits, solver {s['solver']}), seed {args.seed}")
     print(f"  T-TIME {s['t_time']:.3f} s, R-STOPS {s['r_stops']}, RMS t_s {s['rms_t_s'] * 1e3:.1f} ms, "
@@ -75,6 +77,25 @@ def cmd_run(args) -> int:
     print(f"  min clearance while moving {s['min_clearance_moving']:.3f} m, contacts {s['contacts_moving']}, "
           f"worst verified torque ratio {s['worst_torque_ratio']:.3f}, saturated cycles {s['saturated_cycles']}")
     print(f"  wall {s['wall_seconds']:.2f} s; wrote {paths['series']}, {paths['summary']}, {fig}")
+    if args.replay:
+        from safestop.replay import write_replay
+
+        print(f"  replay: {write_replay(out, config=cfg)}")
+    return 0
+
+
+def cmd_replay(args) -> int:
+    import time
+
+    from safestop.replay import ReplayError, write_replay
+
+    t0 = time.perf_counter()
+    try:
+        page = write_replay(args.run_dir, args.out, stem=args.stem, config=args.config, rate=args.rate)
+    except ReplayError as exc:
+        raise SystemExit(f"safestop replay: {exc}") from None
+    print(f"safestop replay: wrote {page} ({page.stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.2f} s); "
+          "open it in a browser (no server needed)")
     return 0
 
 
@@ -172,7 +193,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--config", help="YAML configuration (see 'safestop config')")
     r.add_argument("--ideal-tracking", action="store_true", help="skip the plant: follow the reference")
     r.add_argument("--out", default="results/run")
+    r.add_argument("--replay", action="store_true", help="also write replay.html, the run in 3D in a browser")
     r.set_defaults(func=cmd_run)
+
+    rv = sub.add_parser("replay", help="write replay.html of a run folder: the run in 3D, opened in any browser")
+    rv.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by 'safestop run' (or a run's .parquet file)")
+    rv.add_argument("--out", default=None, help="the page to write (default RUN_DIR/replay.html)")
+    rv.add_argument("--stem", default=None, help="which run, in a folder holding several (the .parquet name)")
+    rv.add_argument("--config", default=None, help="the run's configuration (default RUN_DIR/config.yaml)")
+    rv.add_argument("--rate", type=float, default=100.0, help="samples per simulated second (>= 50, default 100)")
+    rv.set_defaults(func=cmd_replay)
 
     rp = sub.add_parser("reproduce", help="the paper's study with the default configuration: Table 1, Figs. 2-3")
     _add_study_options(rp, "results")

@@ -1,7 +1,7 @@
 """One closed-loop simulation: robot, person, supervisor, controller, at 1 kHz.
 
 Runs until the robot reaches gamma = 1 or a time cap. Records the time series (q, qd,
-references, torques, t_s, r_SZ, S_h, human pose, supervisor state) and the metrics of
+references, torques, t_s, r_SZ, S_h, human pose, supervisor state and its reason) and the metrics of
 DEFAULTS.md, verifying every executed stop at 0.1 ms.
 """
 
@@ -168,7 +168,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
 
     rec = options.record
     cols: dict[str, list] = {k: [] for k in (
-        "t", "state", "gamma", "t_s", "s_h", "margin", "distance", "clearance", "flagged", "solve_us")}
+        "t", "state", "reason", "gamma", "t_s", "s_h", "margin", "distance", "clearance", "flagged", "solve_us")}
     arr: dict[str, list] = {k: [] for k in ("q", "qd", "q_ref", "qd_ref", "tau", "r_sz", "human_pose")}
     sat_count = 0
     sat_cycles = 0
@@ -227,6 +227,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         if rec:
             cols["t"].append(t)
             cols["state"].append(STATE_CODES[dg.state])
+            cols["reason"].append(dg.reason)
             cols["gamma"].append(cmd.gamma)
             cols["t_s"].append(dg.t_s)
             cols["s_h"].append(dg.s_h)
@@ -299,7 +300,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     }
     series: dict[str, np.ndarray] = {}
     if rec:
-        series = {k2: np.asarray(v) for k2, v in cols.items()}
+        # Reasons stay Python strings (object array): most are "" and share one object.
+        series = {k2: np.asarray(v, dtype=object if k2 == "reason" else None) for k2, v in cols.items()}
         for k2, v in arr.items():
             series[k2] = np.asarray(v)
     return RunResult(series, summary, stop_reasons)

@@ -1,0 +1,359 @@
+"""The scene of a recorded run, sampled for the browser replay.
+
+A run folder (``safestop run``) holds the 1 ms series (``run.parquet``), the summary
+(``run.json``) and the configuration it was made with (``config.yaml``). The geometry the
+replay draws is not stored there: it is recomputed from the recorded joint positions with
+the robot model's forward kinematics, and the person's SSLs from the configuration's human
+motion, both checked against what the run recorded (its start configuration, the person's
+pose and the clearance), so that a replay can never show another run than the one recorded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from safestop.config import Config, default_config, load_config
+from safestop.geometry.segment_distance import closest_points
+from safestop.robot.kinematics import frame_points, ssl_segments
+from safestop.supervisor.reasons import reason_key
+from safestop.supervisor.supervisor import State
+
+#: Colour of every supervisor state, shared by the 3D view, the timeline and the plots.
+STATE_COLORS: dict[str, str] = {
+    State.MOVING.value: "#2ca02c",
+    State.REACTING.value: "#e6b000",
+    State.STOPPING.value: "#ff7f0e",
+    State.STOPPED.value: "#d62728",
+    State.RESUMING.value: "#1f77b4",
+    State.DONE.value: "#7f7f7f",
+}
+_HALTING = (State.REACTING.value, State.STOPPING.value, State.STOPPED.value)
+#: Default sampling of the replay [Hz of simulated time].
+DEFAULT_RATE = 100.0
+_MIN_RATE = 50.0
+_CONFIG_FILE = "config.yaml"
+
+
+class ReplayError(ValueError):
+    """A run folder that cannot be replayed; the message says which file or field and why."""
+
+
+@dataclass
+class RunRecord:
+    """A recorded run: its series columns, summary and configuration.
+
+    Attributes
+    ----------
+    columns
+        The Parquet columns as NumPy arrays (``t``, ``state``, ``q_1`` ...).
+    summary
+        The run's JSON summary (approach, constraints, seed, metrics).
+    config
+        The configuration the run was made with.
+    source
+        The series file, for messages.
+    config_source
+        Where the configuration came from (a file, or ``"default configuration"``).
+    """
+
+    columns: dict[str, np.ndarray]
+    summary: dict
+    config: Config
+    source: Path
+    config_source: str
+
+    @property
+    def n_cycles(self) -> int:
+        return int(self.columns["t"].size)
+
+    def matrix(self, prefix: str) -> np.ndarray:
+        """Columns ``<prefix>_1 .. <prefix>_n`` side by side, shape (cycles, n)."""
+        pat = re.compile(rf"^{re.escape(prefix)}_(\d+)$")
+        found = sorted((int(m.group(1)), k) for k in self.columns if (m := pat.match(k)))
+        if not found:
+            raise ReplayError(f"{self.source}: no columns {prefix}_1, {prefix}_2, ... in the series")
+        if [i for i, _ in found] != list(range(1, len(found) + 1)):
+            raise ReplayError(f"{self.source}: columns {prefix}_i are not numbered 1..n: {[k for _, k in found]}")
+        return np.column_stack([self.columns[k].astype(float) for _, k in found])
+
+
+def _series_file(path: Path, stem: str | None) -> Path:
+    if path.is_file():
+        if path.suffix != ".parquet":
+            raise ReplayError(f"run: {path} is not a run's .parquet series file or a run folder")
+        return path
+    if not path.is_dir():
+        raise ReplayError(f"run: {path} does not exist")
+    if stem is not None:
+        f = path / f"{stem}.parquet"
+        if not f.exists():
+            raise ReplayError(f"run: no series {f.name} in {path}")
+        return f
+    if (path / "run.parquet").exists():
+        return path / "run.parquet"
+    found = sorted(path.glob("*.parquet"))
+    if len(found) == 1:
+        return found[0]
+    if not found:
+        raise ReplayError(f"run: {path} holds no run series (*.parquet); make one with 'safestop run --out {path}'")
+    raise ReplayError(f"run: {path} holds {len(found)} runs ({', '.join(f.stem for f in found)}); "
+                      "choose one with --stem NAME or give its .parquet file")
+
+
+def load_run(path: str | Path, *, stem: str | None = None, config: str | Path | Config | None = None) -> RunRecord:
+    """Read a recorded run.
+
+    Parameters
+    ----------
+    path
+        A run folder (holding ``run.parquet``, or a single ``*.parquet``) or a series file.
+    stem
+        The series name inside a folder that holds several runs.
+    config
+        The configuration of the run; by default ``config.yaml`` beside the series (or in
+        the folder above it), else the default configuration.
+
+    Raises
+    ------
+    ReplayError
+        If the files are missing or do not belong together.
+    """
+    series = _series_file(Path(path), stem)
+    summary_file = series.with_suffix(".json")
+    if not summary_file.exists():
+        raise ReplayError(f"run: the summary {summary_file.name} of {series.name} is missing in {series.parent}")
+    try:
+        summary = json.loads(summary_file.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReplayError(f"run: {summary_file} is not valid JSON: {exc}") from None
+    try:
+        table = pq.read_table(series)
+    except Exception as exc:  # pyarrow raises several types for a damaged file
+        raise ReplayError(f"run: cannot read {series}: {exc}") from None
+    columns = {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
+    for need in ("t", "state", "t_s", "margin", "clearance"):
+        if need not in columns:
+            raise ReplayError(f"run: {series} has no column {need!r}")
+    if columns["t"].size < 1:
+        raise ReplayError(f"run: {series} holds no cycles")
+    if isinstance(config, Config):
+        cfg, where = config, "given configuration"
+    elif config is not None:
+        cfg, where = load_config(config), str(config)
+    else:
+        cfg, where = default_config(), "default configuration"
+        for folder in (series.parent, series.parent.parent):
+            if (folder / _CONFIG_FILE).exists():
+                cfg, where = load_config(folder / _CONFIG_FILE), str(folder / _CONFIG_FILE)
+                break
+    return RunRecord(columns, summary, cfg, series, where)
+
+
+def sample_indices(t: np.ndarray, rate: float) -> np.ndarray:
+    """Indices of the cycles shown, every 1/``rate`` s of simulated time, last cycle included."""
+    if not (math.isfinite(rate) and rate >= _MIN_RATE):
+        raise ReplayError(f"replay rate must be at least {_MIN_RATE:g} Hz, got {rate!r}")
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    step = max(1, int(round(1.0 / (rate * dt))))
+    idx = np.arange(0, t.size, step)
+    if idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    return idx
+
+
+def stop_intervals(state: np.ndarray, t: np.ndarray, reason: np.ndarray | None) -> list[dict]:
+    """Every stop of the run: from the cycle it starts to the cycle the robot moves on again.
+
+    A stop starts where the state turns halting (reacting, stopping or stopped) from a state
+    that follows the law (or at the first cycle); its reason is the supervisor's reason
+    recorded at that cycle, as counted by the simulation's ``stop_reasons``.
+    """
+    halting = np.isin(state, _HALTING)
+    edges = np.diff(np.concatenate([[0], halting.astype(np.int8), [0]]))
+    out = []
+    for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        text = "" if reason is None else str(reason[s])
+        if reason is None:
+            text = "reason not recorded (run made before reasons were stored)"
+        out.append({"t_start": float(t[s]), "t_end": float(t[min(e, t.size - 1)]), "reason": text,
+                    "key": reason_key(text), "cycle": int(s)})
+    return out
+
+
+def _round(x: np.ndarray, decimals: int) -> list:
+    """A flat list of rounded numbers, ``None`` where not finite (JSON has no NaN)."""
+    a = np.round(np.asarray(x, dtype=float).ravel(), decimals)
+    finite = np.isfinite(a)
+    if finite.all():
+        return a.tolist()
+    return [v if ok else None for v, ok in zip(a.tolist(), finite.tolist())]
+
+
+def bench_height(robot) -> float:
+    """z of the bench plane: the lowest point frame fixed to the base (z = 0 without one).
+
+    The same reading as the trajectory generator's bench test.
+    """
+    model = robot.pin_model
+    fixed = [model.frames[int(f)].placement.translation[2] for f in robot.point_frame_ids
+             if model.frames[int(f)].parentJoint == 0]
+    return float(min(fixed)) if fixed else 0.0
+
+
+def _state_names(codes: np.ndarray) -> list[str]:
+    names = [s.value for s in State]
+    if codes.dtype.kind in "iu":
+        bad = codes[(codes < 0) | (codes >= len(names))]
+        if bad.size:
+            raise ReplayError(f"run: state code {int(bad[0])} is not a supervisor state")
+        return [names[int(c)] for c in codes]
+    out = [str(c) for c in codes]
+    unknown = sorted(set(out) - set(names))
+    if unknown:
+        raise ReplayError(f"run: state {unknown[0]!r} is not a supervisor state ({', '.join(names)})")
+    return out
+
+
+def build_scene(run: RunRecord, *, rate: float = DEFAULT_RATE, path_points: int = 400) -> dict:
+    """The replay's data: everything the page draws, sampled at ``rate`` Hz.
+
+    Parameters
+    ----------
+    run
+        The recorded run.
+    rate
+        Samples per second of simulated time (at least 50).
+    path_points
+        Points of the nominal TCP path polyline.
+
+    Returns
+    -------
+    dict
+        JSON-ready scene: robot and human tables, per-sample arrays (flattened, row-major),
+        the stops with their reasons, the nominal TCP path and the bench height.
+
+    Raises
+    ------
+    ReplayError
+        If the run does not match its configuration (other robot, trajectory or person).
+    """
+    from safestop.factory import make_generator, make_human, make_robot
+
+    cfg = run.config
+    c = run.columns
+    robot = make_robot(cfg)
+    q_all = run.matrix("q")
+    if q_all.shape[1] != robot.nq:
+        raise ReplayError(f"run: {run.source.name} records {q_all.shape[1]} joints, the robot of the "
+                          f"{run.config_source} has {robot.nq}")
+    rsz_all = run.matrix("r_sz")
+    if rsz_all.shape[1] != robot.n_ssl:
+        raise ReplayError(f"run: {run.source.name} records {rsz_all.shape[1]} safety zones, the robot of the "
+                          f"{run.config_source} has {robot.n_ssl} SSLs")
+    t_all = c["t"].astype(float)
+    state_all = np.array(_state_names(c["state"]))
+    reason_all = c.get("reason")
+    stops = stop_intervals(state_all, t_all, reason_all)
+    idx = sample_indices(t_all, rate)
+    t = t_all[idx]
+    q = q_all[idx]
+
+    seed = run.summary.get("seed")
+    if not isinstance(seed, int) or seed < 0:
+        raise ReplayError(f"run: the summary {run.source.with_suffix('.json').name} has no seed (got {seed!r})")
+    path = make_generator(cfg, robot).sample(seed).path
+    # The reference follows the path while moving: the run's own trajectory, or another one.
+    on_path = idx[state_all[idx] == State.MOVING.value]
+    if "gamma" in c and {f"q_ref_{i + 1}" for i in range(robot.nq)} <= c.keys() and on_path.size:
+        g = c["gamma"][on_path].astype(float)
+        ref = run.matrix("q_ref")[on_path]
+        ok = np.isfinite(g)
+        follows = np.allclose(path.q(np.clip(g[ok], 0.0, 1.0)), ref[ok], atol=1e-6)
+    else:
+        follows = True
+    if not follows or not np.allclose(path.q(0.0), q_all[0], atol=1e-9):
+        raise ReplayError(f"run: {run.source.name} does not follow trajectory seed {seed} of the "
+                          f"{run.config_source} starts: it was made with another configuration "
+                          "(pass it with --config)")
+
+    data = robot.create_data()
+    points = np.stack([frame_points(robot, data, qi) for qi in q])  # (T, n_points, 3)
+    gam = np.linspace(0.0, 1.0, path_points)
+    tcp = np.stack([frame_points(robot, data, qi)[robot.tcp_point_index] for qi in path.q(gam)])
+
+    human = make_human(cfg)
+    hs = human.ssls_many(t)
+    if {"human_x", "human_y"} <= c.keys() and hasattr(human, "pose_many"):
+        x, y, _ = human.pose_many(t)
+        rec = np.column_stack([c["human_x"][idx], c["human_y"][idx]]).astype(float)
+        ok = np.isfinite(rec).all(axis=1)
+        if ok.any() and not np.allclose(np.column_stack([x, y])[ok], rec[ok], atol=1e-6):
+            raise ReplayError(f"run: the person recorded in {run.source.name} does not walk as the human of the "
+                              f"{run.config_source} does (pass the run's configuration with --config)")
+
+    # Closest pair of capsule surfaces at every sample (the run's 'clearance').
+    a, b = ssl_segments(robot, points)  # (T, n_ssl, 3)
+    d, s_par, u_par = closest_points(a[:, :, None], b[:, :, None], hs.a[:, None], hs.b[:, None], check=False)
+    r_v = robot.ssl_radii
+    clear = d - r_v[None, :, None] - hs.radius[None, None, :]
+    flat = clear.reshape(clear.shape[0], -1).argmin(axis=1)
+    k, j = np.divmod(flat, hs.radius.size)
+    rows = np.arange(t.size)
+    pr = a[rows, k] + s_par[rows, k, j][:, None] * (b[rows, k] - a[rows, k])
+    ph = hs.a[rows, j] + u_par[rows, k, j][:, None] * (hs.b[rows, j] - hs.a[rows, j])
+    gap = ph - pr
+    norm = np.linalg.norm(gap, axis=1, keepdims=True)
+    unit = np.divide(gap, norm, out=np.zeros_like(gap), where=norm > 1e-12)
+    p_robot = pr + unit * r_v[k][:, None]
+    p_human = ph - unit * hs.radius[j][:, None]
+
+    reasons_at = reason_all[idx] if reason_all is not None else np.full(t.size, "", dtype=object)
+    reason_table = sorted({str(r) for r in reasons_at} | {""})
+    reason_index = {r: i for i, r in enumerate(reason_table)}
+    state_code = {st.value: i for i, st in enumerate(State)}
+
+    s = run.summary
+    meta_keys = ("approach", "constraints", "solver", "seed", "completed", "t_time", "r_stops",
+                 "min_clearance_moving", "worst_torque_ratio", "contacts_moving")
+    return {
+        "format": 1,
+        "meta": {key: s.get(key) for key in meta_keys} | {"robot": robot.name, "source": run.source.name,
+                                                           "config": Path(run.config_source).name},
+        "rate": float(rate),
+        "states": [st.value for st in State],
+        "state_colors": STATE_COLORS,
+        "robot": {"n_joints": robot.nq, "ssl_names": list(robot.ssl_names), "ssl_radii": r_v.tolist(),
+                  "point_frames": list(robot.point_frames), "ssl_index": robot.ssl_point_index.tolist(),
+                  "tcp_index": robot.tcp_point_index},
+        "human": {"names": list(hs.names), "radii": hs.radius.tolist()},
+        "bench_z": bench_height(robot),
+        "tcp_path": _round(tcp, 4),
+        "stops": stops,
+        "reasons": reason_table,
+        "samples": {
+            "n": int(t.size),
+            "cycle": idx.tolist(),
+            "t": _round(t, 4),
+            "q": _round(q, 5),
+            "points": _round(points, 4),
+            "r_sz": _round(rsz_all[idx], 4),
+            "human_a": _round(hs.a, 4),
+            "human_b": _round(hs.b, 4),
+            "state": [state_code[st] for st in state_all[idx].tolist()],
+            "reason": [reason_index[str(r)] for r in reasons_at],
+            "t_s": _round(c["t_s"][idx], 5),
+            "margin": _round(c["margin"][idx], 4),
+            "clearance": _round(c["clearance"][idx], 4),
+            "gamma": _round(c["gamma"][idx], 4) if "gamma" in c else None,
+            "pair": np.column_stack([k, j]).ravel().tolist(),
+            "closest": _round(np.concatenate([p_robot, p_human], axis=1), 4),
+            "pair_clearance": _round(clear[rows, k, j], 4),
+        },
+    }

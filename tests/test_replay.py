@@ -1,0 +1,291 @@
+"""The browser replay of a run: the scene it draws, the page it writes, and the page itself in
+headless Chromium (Debian's chromium driven by Playwright; skipped when either is missing)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from safestop.cli import main
+from safestop.config import default_config, parse_config
+from safestop.factory import make_robot
+from safestop.replay import STATE_COLORS, ReplayError, build_scene, load_run, write_replay
+from safestop.replay.page import asset
+from safestop.robot.kinematics import frame_points, ssl_segments
+from safestop.supervisor.supervisor import State
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--use-gl=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox",
+                 "--disable-background-networking", "--disable-component-update", "--no-first-run",
+                 "--disable-sync"]
+SEED = 3  # its walking person meets the arm twice in the first 3.5 s: two stops
+STATES = [s.value for s in State]
+HALTING = {"reacting", "stopping", "stopped"}
+
+
+def short_config(time_cap: float = 3.5) -> dict:
+    d = default_config().model_dump(mode="json")
+    d["simulation"].update(time_cap=time_cap)
+    return d
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """One short closed-loop run through 'safestop run --replay', shared by the tests here."""
+    d = tmp_path_factory.mktemp("replay")
+    cfg = d / "short.yaml"
+    cfg.write_text(yaml.safe_dump(short_config()))
+    out = d / "run"
+    assert main(["run", "--seed", str(SEED), "--config", str(cfg), "--out", str(out), "--replay"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def recorded(run_dir):
+    t = pq.read_table(run_dir / "run.parquet").to_pandas()
+    return t
+
+
+@pytest.fixture(scope="module")
+def scene(run_dir):
+    return build_scene(load_run(run_dir))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return make_robot(parse_config(short_config()))
+
+
+def _q(recorded, cycle: int) -> np.ndarray:
+    cols = sorted((c for c in recorded.columns if re.fullmatch(r"q_\d+", c)), key=lambda c: int(c[2:]))
+    return recorded.loc[cycle, cols].to_numpy(dtype=float)
+
+
+def _stop_reason_at(recorded, cycle: int) -> str:
+    """The reason recorded where the stop containing ``cycle`` started ("" outside stops)."""
+    state = recorded["state"].to_numpy()
+    if state[cycle] not in HALTING:
+        return ""
+    start = cycle
+    while start > 0 and state[start - 1] in HALTING:
+        start -= 1
+    return str(recorded["reason"].iloc[start])
+
+
+# --- the scene --------------------------------------------------------------------------
+def test_run_with_replay_flag_writes_the_page_and_the_config_beside_the_run(run_dir):
+    assert (run_dir / "replay.html").stat().st_size > 500_000
+    assert parse_config(yaml.safe_load((run_dir / "config.yaml").read_text())).simulation.time_cap == 3.5
+
+
+def test_the_scene_is_the_recorded_robot_by_forward_kinematics(scene, recorded, robot):
+    s = scene["samples"]
+    n, npts = s["n"], len(scene["robot"]["point_frames"])
+    q = np.array(s["q"]).reshape(n, robot.nq)
+    points = np.array(s["points"]).reshape(n, npts, 3)
+    data = robot.create_data()
+    for i in (0, n // 3, n - 1):
+        cycle = s["cycle"][i]
+        np.testing.assert_allclose(q[i], _q(recorded, cycle), atol=1e-5)
+        np.testing.assert_allclose(points[i], frame_points(robot, data, _q(recorded, cycle)), atol=1e-4)
+    assert scene["robot"]["n_joints"] == robot.nq and len(scene["robot"]["ssl_radii"]) == robot.n_ssl
+
+
+def test_the_scene_is_sampled_at_100_hz_by_default_and_keeps_the_last_cycle(scene, recorded):
+    t = np.array(scene["samples"]["t"])
+    assert np.max(np.diff(t)) <= 0.01 + 1e-9
+    assert scene["samples"]["cycle"][-1] == len(recorded) - 1
+
+
+def test_the_closest_pair_drawn_is_the_recorded_clearance(scene):
+    s = scene["samples"]
+    np.testing.assert_allclose(s["pair_clearance"], s["clearance"], atol=2e-4)
+    p = np.array(s["closest"]).reshape(-1, 2, 3)
+    np.testing.assert_allclose(np.linalg.norm(p[:, 1] - p[:, 0], axis=1), np.abs(s["pair_clearance"]), atol=3e-4)
+
+
+def test_every_stop_carries_the_reason_recorded_where_it_starts(scene, recorded, run_dir):
+    stops = scene["stops"]
+    assert len(stops) >= 2
+    state = recorded["state"].to_numpy()
+    for stop in stops:
+        k = stop["cycle"]
+        assert state[k] in HALTING and (k == 0 or state[k - 1] not in HALTING)
+        assert stop["reason"] == recorded["reason"].iloc[k] and stop["reason"].startswith("danger")
+        assert stop["key"] == "danger"
+
+
+def test_a_20_s_run_stays_under_10_mb(run_dir, scene, recorded):
+    page = (run_dir / "replay.html").stat().st_size
+    fixed = len(asset("three-replay.min.js")) + len(asset("viewer.js")) + len(asset("template.html"))
+    duration = recorded["t"].iloc[-1]
+    # The data grows linearly with the simulated time; the rest is fixed.
+    assert fixed + (page - fixed) / duration * 20.0 < 10e6
+
+
+def test_a_rate_below_50_hz_is_refused_naming_it(run_dir):
+    with pytest.raises(ReplayError, match="rate must be at least 50 Hz, got 20"):
+        write_replay(run_dir, run_dir / "slow.html", rate=20)
+
+
+def test_a_replay_with_another_configuration_is_refused(run_dir, tmp_path):
+    other = short_config()
+    other["human"]["x_path"] = 0.7
+    bad = tmp_path / "other.yaml"
+    bad.write_text(yaml.safe_dump(other))
+    with pytest.raises(ReplayError, match="does not walk as the human"):
+        write_replay(run_dir, tmp_path / "x.html", config=bad)
+    other = short_config()
+    other["trajectory"]["n_points"] = 3
+    bad.write_text(yaml.safe_dump(other))
+    with pytest.raises(ReplayError, match="another configuration"):
+        write_replay(run_dir, tmp_path / "x.html", config=bad)
+
+
+def test_replay_command_writes_a_page_and_reports_bad_folders(run_dir, tmp_path, capsys):
+    out = tmp_path / "r.html"
+    assert main(["replay", str(run_dir), "--out", str(out), "--rate", "50"]) == 0
+    assert out.exists() and "open it in a browser" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="does not exist"):
+        main(["replay", str(tmp_path / "missing")])
+    with pytest.raises(SystemExit, match="holds no run series"):
+        main(["replay", str(tmp_path)])
+    two = tmp_path / "two"
+    two.mkdir()
+    for stem in ("a", "b"):
+        shutil.copy(run_dir / "run.parquet", two / f"{stem}.parquet")
+        shutil.copy(run_dir / "run.json", two / f"{stem}.json")
+    with pytest.raises(SystemExit, match="holds 2 runs"):
+        main(["replay", str(two)])
+    shutil.copy(run_dir / "config.yaml", two / "config.yaml")
+    assert main(["replay", str(two), "--stem", "b"]) == 0
+    assert (two / "b.replay.html").exists()
+
+
+def test_the_page_loads_nothing_from_outside(run_dir):
+    text = (run_dir / "replay.html").read_text()
+    assert "default-src 'none'" in text
+    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
+
+
+def test_viewer_uses_only_names_the_three_bundle_exports():
+    used = set(re.findall(r"THREE\.([A-Za-z0-9_]+)", asset("viewer.js")))
+    entry = asset("entry.mjs")
+    exported = set(re.findall(r"^\s+([A-Z][A-Za-z0-9]+),?$", entry, re.M)) | {"OrbitControls"}
+    assert used <= exported, used - exported
+    bundle = asset("three-replay.min.js")
+    assert all(re.search(rf"\b{name}:", bundle) for name in used)
+
+
+# --- the page in a real browser ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def browser():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("the browser tests need Playwright for Python: pip install playwright (no browser download)")
+    if not CHROMIUM.exists():
+        pytest.skip("the browser tests need Debian's chromium at /usr/bin/chromium: apt-get install chromium")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, run_dir):
+    pg = browser.new_page(viewport={"width": 1200, "height": 800})
+    log = {"errors": [], "requests": []}
+    pg.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
+    pg.on("pageerror", lambda e: log["errors"].append(str(e)))
+    pg.on("request", lambda r: log["requests"].append(r.url))
+    pg.goto((run_dir / "replay.html").as_uri())
+    pg.wait_for_function("() => window.safestopReplay && window.safestopReplay.ready", timeout=20_000)
+    pg.log = log
+    yield pg
+    pg.close()
+
+
+def _canvas_pixels(page) -> np.ndarray:
+    from io import BytesIO
+
+    from PIL import Image
+
+    png = page.locator("#view canvas").screenshot()
+    return np.asarray(Image.open(BytesIO(png)).convert("RGB")).astype(int)
+
+
+def _seek_with_scrub_bar(page, index: int) -> None:
+    page.eval_on_selector("#scrub", "(el, i) => { el.value = String(i); el.dispatchEvent(new Event('input')); }",
+                          index)
+    page.wait_for_function("i => window.safestopReplay.index === i", arg=index)
+
+
+def test_page_loads_from_a_file_url_with_no_console_error_and_no_network_request(page, run_dir):
+    assert page.log["errors"] == []
+    assert page.log["requests"] == [(run_dir / "replay.html").as_uri()]
+
+
+def test_the_3d_canvas_draws_non_blank_pixels(page):
+    px = _canvas_pixels(page)
+    background = np.array([0xF4, 0xF5, 0xF7])
+    drawn = np.abs(px - background).sum(axis=2) > 30
+    assert drawn.mean() > 0.05
+    assert len(np.unique(px.reshape(-1, 3)[drawn.ravel()], axis=0)) > 100  # shaded geometry, not one flat fill
+
+
+def test_scrubbing_changes_the_drawing_and_the_robot_follows_the_recorded_joints(page, recorded, robot):
+    n = page.evaluate("safestopReplay.nSamples")
+    _seek_with_scrub_bar(page, 20)
+    before = _canvas_pixels(page)
+    _seek_with_scrub_bar(page, n - 40)
+    after = _canvas_pixels(page)
+    assert (np.abs(after - before).sum(axis=2) > 30).mean() > 0.002
+    data = robot.create_data()
+    for index in (20, n - 40):
+        _seek_with_scrub_bar(page, index)
+        got = page.evaluate("({cycle: safestopReplay.cycle, q: safestopReplay.jointPositions, "
+                            "seg: safestopReplay.drawnSegments()})")
+        q = _q(recorded, got["cycle"])
+        np.testing.assert_allclose(got["q"], q, atol=1e-5)
+        a, b = ssl_segments(robot, frame_points(robot, data, q))
+        drawn = np.array(got["seg"])
+        np.testing.assert_allclose(drawn[:, :3], a, atol=3e-4)
+        np.testing.assert_allclose(drawn[:, 3:], b, atol=3e-4)
+
+
+def test_state_colour_and_stop_reason_match_the_run_at_two_instants(page, recorded, scene):
+    stop = scene["stops"][0]
+    inside = round((stop["t_start"] + 0.05) * scene["rate"])  # 50 ms into the first stop
+    moving = round(0.5 * scene["rate"])  # before any stop
+    for index in (inside, moving):
+        _seek_with_scrub_bar(page, index)
+        got = page.evaluate("({cycle: safestopReplay.cycle, state: safestopReplay.state, "
+                            "color: safestopReplay.stateColor, stop: safestopReplay.stopReason, "
+                            "badge: document.getElementById('state').textContent})")
+        state = STATES[int(recorded["state"].iloc[got["cycle"]])] if recorded["state"].dtype.kind in "iu" \
+            else str(recorded["state"].iloc[got["cycle"]])
+        assert got["state"] == state == got["badge"]
+        assert got["color"] == STATE_COLORS[state]
+        assert got["stop"] == _stop_reason_at(recorded, got["cycle"])
+    _seek_with_scrub_bar(page, inside)
+    assert page.evaluate("safestopReplay.state") in HALTING
+    assert page.evaluate("safestopReplay.stopReason").startswith("danger")
+    _seek_with_scrub_bar(page, moving)
+    assert page.evaluate("safestopReplay.state") == "moving" and page.evaluate("safestopReplay.stopReason") == ""
+
+
+def test_play_advances_the_time_and_pause_stops_it(page):
+    _seek_with_scrub_bar(page, 0)
+    page.click("#play")
+    page.wait_for_function("() => window.safestopReplay.index > 5", timeout=5_000)
+    page.click("#play")
+    i = page.evaluate("safestopReplay.index")
+    page.wait_for_timeout(200)
+    assert page.evaluate("safestopReplay.index") == i and not page.evaluate("safestopReplay.playing")
