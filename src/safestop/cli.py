@@ -133,6 +133,9 @@ def _study(cfg, args, label: str) -> int:
                      progress=not args.no_progress, example_seed=cfg.study.first_seed)
     wall = time.perf_counter() - t0
     written = _write_reports(rows, out, cfg, solver)
+    from safestop.study.index_page import write_index
+
+    written.append(write_index(rows, out, cfg, solver, progress=not args.no_progress))
     print(f"safestop {label}: {len(rows)} simulations ({solver} solver) in {wall:.0f} s; wrote into {out}:")
     for w in written:
         print(f"  {w.name}")

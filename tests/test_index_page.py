@@ -1,0 +1,109 @@
+"""The study's index.html: Table 1, the figures, and replays of the runs worth a look."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from safestop.cli import main
+from safestop.config import default_config
+from safestop.study.index_page import CASES, markdown_tables_to_html, pick_cases
+
+
+def small_config() -> dict:
+    d = default_config().model_dump(mode="json")
+    d["study"].update(n_simulations=2, approaches=["path_consistent", "quintic"], constraint_sets=["paper"])
+    d["simulation"].update(time_cap=2.5, ideal_tracking=True, verify_stops=False)
+    return d
+
+
+class _Links(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.hrefs: list[str] = []
+        self.imgs: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "a" and a.get("href"):
+            self.hrefs.append(a["href"])
+        if tag == "img":
+            self.imgs.append(a["src"])
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("index")
+    cfg = d / "study.yaml"
+    cfg.write_text(yaml.safe_dump(small_config()))
+    out = d / "out"
+    assert main(["study", str(cfg), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    return out
+
+
+def _replay_data(page: Path) -> dict:
+    text = page.read_text()
+    m = re.search(r'<script id="replay-data" type="application/json">(.*?)</script>', text, re.S)
+    return json.loads(m.group(1))
+
+
+def test_study_writes_an_index_with_table1_figures_and_working_links(study):
+    text = (study / "index.html").read_text()
+    assert "Table 1" in text and "<table>" in text and "±" in text
+    links = _Links()
+    links.feed(text)
+    assert links.imgs and all((study / src).exists() for src in links.imgs)
+    assert "fig3_paper.png" in links.imgs
+    assert all((study / href).exists() for href in links.hrefs)
+
+
+def test_the_replays_are_the_chosen_runs_re_simulated_from_their_seeds(study):
+    rows = pd.read_csv(study / "simulations.csv").to_dict("records")
+    text = (study / "index.html").read_text()
+    assert "differs from the stored row" not in text
+    replays = re.findall(r"href='(replays/[^']+/replay\.html)'", text)
+    chosen = {(int(r["seed"]), r["approach"]) for _, r in pick_cases(rows) if r is not None}
+    assert 1 <= len(set(replays)) <= 4 and len(set(replays)) == len(chosen)
+    seen = set()
+    for href in set(replays):
+        meta = _replay_data(study / href)["meta"]
+        seen.add((meta["seed"], meta["approach"]))
+        row = next(r for r in rows if int(r["seed"]) == meta["seed"] and r["approach"] == meta["approach"])
+        assert meta["r_stops"] == row["r_stops"]
+        assert math.isclose(meta["min_clearance_moving"], row["min_clearance_moving"], rel_tol=1e-9)
+    assert seen == chosen
+    # every run of this 2.5 s study is cut by the time cap: the unfinished case is linked
+    assert "a run that did not finish" in text and "none in this study" not in text
+
+
+def _row(seed, approach="path_consistent", **kw):
+    base = {"seed": seed, "approach": approach, "constraints": "paper", "solver": "exact", "completed": True,
+            "min_clearance_moving": 0.1, "r_stops": 1, "worst_torque_ratio": 0.5}
+    return base | kw
+
+
+def test_cases_pick_the_extremes_with_ties_to_the_smallest_seed():
+    rows = [_row(5, min_clearance_moving=0.01, r_stops=3), _row(2, min_clearance_moving=0.01),
+            _row(1, worst_torque_ratio=float("nan")), _row(4, worst_torque_ratio=0.9, r_stops=3)]
+    picked = {c.column: r for c, r in pick_cases(rows)}
+    assert picked["min_clearance_moving"]["seed"] == 2
+    assert picked["r_stops"]["seed"] == 4
+    assert picked["worst_torque_ratio"]["seed"] == 4
+    assert picked["completed"] is None  # every run finished
+    assert pick_cases(list(reversed(rows))) == pick_cases(rows)
+    assert [c for c, _ in pick_cases(rows)] == list(CASES)
+
+
+def test_report_markdown_becomes_an_html_table():
+    md = "**Table 1.** `paper` set.\n\n| Approach | t_s [ms] |\n|:---|---:|\n| ours (1) | 12 ± 3 |\n"
+    out = markdown_tables_to_html(md)
+    assert "<p><b>Table 1.</b> <code>paper</code> set.</p>" in out
+    assert "<th>Approach</th><th>t_s [ms]</th>" in out and "<td>ours (1)</td><td>12 ± 3</td>" in out
+    assert ":---" not in out
