@@ -206,6 +206,10 @@ class TrajectoryConfig(_Strict):
     n_points: int = Field(5, ge=1, le=100)
     duration: float = Field(10.0, gt=0)
     bench_clearance: float = 0.05
+    # Which random point sets are kept (docs/fidelity.md): "datasheet" redraws a set that breaks
+    # the Panda's speed or torque limits or the bench; "torque" keeps the torque and bench tests
+    # (the limits the paper names); "literal" keeps the first set, within the position limits.
+    sampler: Literal["datasheet", "torque", "literal"] = "datasheet"
 
     @field_validator("start")
     @classmethod
@@ -230,6 +234,8 @@ class SupervisorConfig(_Strict):
     resume_blend: float = Field(0.5, gt=0)
     max_data_age: float = Field(0.02, ge=0)
     resume_hysteresis: float = Field(0.0, ge=0)
+    # The resume check must pass on every cycle for this long before the robot resumes [s] (0: off).
+    resume_dwell: float = Field(0.0, ge=0)
 
     @model_validator(mode="after")
     def _reaction_multiple(self):
@@ -249,7 +255,8 @@ class StopConfig(_Strict):
     t_min: float = Field(0.01, gt=0)
     t_max: float = Field(2.0, gt=0)
     n_instants: int = Field(20, ge=2, le=10_000)
-    solver: Literal["exact", "sqp10"] = "exact"
+    # sqp10: an infeasible SQP answer becomes t_max (flagged); sqp10_fmincon: taken as it comes.
+    solver: Literal["exact", "sqp10", "sqp10_fmincon"] = "exact"
 
     @model_validator(mode="after")
     def _bounds(self):

@@ -33,14 +33,14 @@ def make_human(cfg: Config) -> WalkingMotion:
 def make_generator(cfg: Config, robot: RobotModel) -> RandomTrajectoryGenerator:
     t = cfg.trajectory
     return RandomTrajectoryGenerator(robot, np.array(t.start), n_points=t.n_points, duration=t.duration,
-                                     bench_clearance=t.bench_clearance)
+                                     bench_clearance=t.bench_clearance, sampler=t.sampler)
 
 
 def make_supervisor_settings(cfg: Config) -> SupervisorSettings:
     s = cfg.supervisor
     sep = SeparationParameters(s.reaction_time, s.human_speed, s.xi)
     return SupervisorSettings(s.period, sep, 1.0 / cfg.trajectory.duration, s.resume_blend, s.max_data_age,
-                              s.resume_hysteresis)
+                              s.resume_hysteresis, resume_dwell=s.resume_dwell)
 
 
 def make_constraints(cfg: Config, robot: RobotModel, name: str) -> ConstraintSet:

@@ -177,6 +177,12 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     contacts = 0
     ts_moving: list[float] = []
     rsz_moving: list[np.ndarray] = []
+    # The other readings of the paper's "RMS ... of each simulation" (docs/fidelity.md): the
+    # t_s and r_SZ of each executed stop when it is triggered, and those of every cycle.
+    ts_stops: list[float] = []
+    rsz_stops: list[np.ndarray] = []
+    ts_all: list[float] = []
+    rsz_all: list[np.ndarray] = []
     solve_times: list[float] = []
     done_t = math.nan
     stop_reasons: dict[str, int] = {}
@@ -195,6 +201,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         if dg.state in _HALTING and prev_state in _ON_LAW:
             key = reason_key(dg.reason)
             stop_reasons[key] = stop_reasons.get(key, 0) + 1
+            ts_stops.append(dg.t_s)
+            rsz_stops.append(dg.r_sz)
+        ts_all.append(dg.t_s)
+        rsz_all.append(dg.r_sz)
         prev_state = dg.state
         if dg.reason.startswith("fail-safe"):
             fail_safe_cycles += 1
@@ -267,6 +277,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
             worst_dev_c = max(worst_dev_c, v.path_deviation_tcp)
             worst_jump = max(worst_jump, v.start_jump)
     rsz = np.array(rsz_moving) if rsz_moving else np.full((1, ns), np.nan)
+    rsz_s = np.array(rsz_stops) if rsz_stops else np.full((1, ns), np.nan)
+    rsz_a = np.array(rsz_all) if rsz_all else np.full((1, ns), np.nan)
     summary = {
         "approach": planner.name,
         "constraints": constraints.name,
@@ -276,6 +288,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "r_stops": int(sup.n_stops),
         "rms_t_s": _rms(np.array(ts_moving)),
         **{f"rms_r_sz_{i + 1}": _rms(rsz[:, i]) for i in range(ns)},
+        "rms_t_s_stops": _rms(np.array(ts_stops)),
+        **{f"rms_r_sz_{i + 1}_stops": _rms(rsz_s[:, i]) for i in range(ns)},
+        "rms_t_s_all": _rms(np.array(ts_all)),
+        **{f"rms_r_sz_{i + 1}_all": _rms(rsz_a[:, i]) for i in range(ns)},
         "min_clearance_moving": float(min_clear_moving),
         "contacts_moving": int(contacts),
         "saturated_cycles": int(sat_cycles),

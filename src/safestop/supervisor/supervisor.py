@@ -62,6 +62,9 @@ class SupervisorSettings:
         Human data older than this starts a stop [s].
     resume_hysteresis
         Extra margin the check must clear before resuming [m] (0: off).
+    resume_dwell
+        The resume check must pass on every cycle for this long before resuming [s] (0: off,
+        resume on the first cycle it passes).
     """
 
     period: float = 1e-3
@@ -70,6 +73,7 @@ class SupervisorSettings:
     resume_blend: float = 0.5
     max_data_age: float = 0.02
     resume_hysteresis: float = 0.0
+    resume_dwell: float = 0.0
 
     def __post_init__(self) -> None:
         check_finite_scalar("period", self.period, lo=0.0, lo_open=True)
@@ -77,6 +81,7 @@ class SupervisorSettings:
         check_finite_scalar("resume_blend", self.resume_blend, lo=0.0, lo_open=True)
         check_finite_scalar("max_data_age", self.max_data_age, lo=0.0)
         check_finite_scalar("resume_hysteresis", self.resume_hysteresis, lo=0.0)
+        check_finite_scalar("resume_dwell", self.resume_dwell, lo=0.0)
 
 
 @dataclass
@@ -196,6 +201,7 @@ class Supervisor:
         self._last: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
+        self._clear_since = math.nan  # first cycle of the current run of passed resume checks
         if start_stopped:
             self.state = State.STOPPED
             self.law = HoldLaw(0.0)
@@ -322,15 +328,22 @@ class Supervisor:
                 bad = input_problem or self._human_problem(t, human)
                 if bad:
                     self.reason = bad
+                    self._clear_since = math.nan
                 else:
                     chk = self._check(t, law, human, q_measured)
                     checked = True
-                    if not chk.danger and chk.margin >= self.settings.resume_hysteresis:
+                    clear = not chk.danger and chk.margin >= self.settings.resume_hysteresis
+                    if clear and not self._clear_since <= t:  # NaN: the first passed check
+                        self._clear_since = t
+                    if clear and t - self._clear_since >= self.settings.resume_dwell - eps:
                         self.state = State.RESUMING
                         self.law = law
                         self.reason = ""
-                    elif chk.fault:
-                        self.reason = chk.fault
+                        self._clear_since = math.nan
+                    elif not clear:
+                        self._clear_since = math.nan
+                        if chk.fault:
+                            self.reason = chk.fault
         elif input_problem:
             self.reason = input_problem
         cmd = self._command(t)
