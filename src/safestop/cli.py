@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from safestop.config import ConfigError, config_to_yaml, default_config, load_config
+from safestop.stops.solvers import SOLVERS
 
 
 def _writable_dir(path: str) -> Path:
@@ -148,7 +149,12 @@ def _study(cfg, args, label: str) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    cfg = default_config()
+    if args.preset is not None:
+        from safestop.presets import load_preset
+
+        cfg = load_preset(args.preset)
+    else:
+        cfg = default_config()
     if args.n is not None or args.approaches is not None:
         if args.n is not None and args.n < 1:
             raise SystemExit(f"safestop reproduce: --n must be a positive count, got {args.n}")
@@ -166,6 +172,31 @@ def cmd_reproduce(args) -> int:
     return _study(cfg, args, "reproduce")
 
 
+def cmd_fidelity(args) -> int:
+    from safestop.study import fidelity
+
+    if args.list:
+        for c in fidelity.CELLS:
+            print(f"{c.name:24s} {c.stage:12s} {c.factor}: {c.level}")
+        return 0
+    try:
+        names = args.cells or [c.name for c in fidelity.cells_of(args.stage)]
+        for name in [*names, *args.figures]:
+            fidelity.cell(name)
+    except ValueError as exc:
+        raise SystemExit(f"safestop fidelity: {exc}") from None
+    if args.n is not None and args.n < 1:
+        raise SystemExit(f"safestop fidelity: --n must be a positive count, got {args.n}")
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"safestop fidelity: --workers must be >= 1, got {args.workers}")
+    out = _writable_dir(args.out)
+    path, wall = fidelity.fidelity_main(out, names, n=args.n, workers=args.workers, progress=not args.no_progress,
+                                        figures=args.figures)
+    print(f"safestop fidelity: {len(names)} cells in {wall:.0f} s; wrote {path}")
+    print(path.read_text())
+    return 0
+
+
 def cmd_study(args) -> int:
     cfg = load_config(args.config)
     return _study(cfg, args, "study")
@@ -173,7 +204,7 @@ def cmd_study(args) -> int:
 
 def _add_study_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
-    p.add_argument("--solver", default=None, choices=["exact", "sqp10"], help="stop-time solver")
+    p.add_argument("--solver", default=None, choices=list(SOLVERS), help="stop-time solver")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on this Dask distributed scheduler (tcp://host:8786) instead")
@@ -191,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="one closed-loop simulation, with its Fig. 2")
     r.add_argument("--approach", default="path_consistent", help="path_consistent (1) or quintic (2)")
     r.add_argument("--constraints", default="paper", choices=["paper", "franka"])
-    r.add_argument("--solver", default=None, choices=["exact", "sqp10"])
+    r.add_argument("--solver", default=None, choices=list(SOLVERS))
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--config", help="YAML configuration (see 'safestop config')")
     r.add_argument("--ideal-tracking", action="store_true", help="skip the plant: follow the reference")
@@ -212,7 +243,22 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--n", type=int, default=None, help="simulations per approach and set (default 100)")
     rp.add_argument("--approaches", nargs="+", default=None, metavar="NAME",
                     help="approaches to run (default: the paper's 1 and 2; add 3 for the time-optimal stop)")
+    rp.add_argument("--preset", default=None, metavar="NAME",
+                    help="a shipped configuration instead of the default, e.g. paper-literal (docs/fidelity.md)")
     rp.set_defaults(func=cmd_reproduce)
+
+    fd = sub.add_parser("fidelity", help="the paper's unstated assumptions, one factor at a time (docs/fidelity.md)")
+    fd.add_argument("--out", default="results/fidelity", help="output folder (default results/fidelity)")
+    fd.add_argument("--stage", default="screening", choices=["screening", "combination", "all"],
+                    help="which cells to run (default: screening, each factor alone)")
+    fd.add_argument("--cells", nargs="+", default=None, metavar="CELL", help="run these cells instead of a stage")
+    fd.add_argument("--n", type=int, default=None, help="seeds per cell (default: the cell's, 30)")
+    fd.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    fd.add_argument("--figures", nargs="*", default=[], metavar="CELL",
+                    help="also write Table 1 and Fig. 3 of these cells under every RMS definition")
+    fd.add_argument("--list", action="store_true", help="list the cells and exit")
+    fd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    fd.set_defaults(func=cmd_fidelity)
 
     st = sub.add_parser("study", help="a study of any configuration file (see 'safestop config')")
     st.add_argument("config", help="YAML configuration")

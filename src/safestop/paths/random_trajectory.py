@@ -1,10 +1,23 @@
 """Random nominal trajectories of the study (DEFAULTS.md, "Nominal robot trajectories").
 
 Start at the ready pose and visit K random joint-space points drawn uniformly inside the
-joint limits, joined by rest-to-rest quintics of t_n / K seconds (gamma(t) = t / t_n). A set
-of points is redrawn while its nominal trajectory breaks a joint position, velocity or
-torque limit, or brings any robot SSL end point below the bench plane. Seeded: the same
-seed always gives the same trajectory and the same count of rejected sets.
+joint position limits, joined by rest-to-rest quintics of t_n / K seconds (gamma(t) = t / t_n).
+Which drawn sets are kept is the *sampler* (the paper only says "five random points in the
+joint space", docs/fidelity.md):
+
+``datasheet`` (the default, DEFAULTS.md)
+    a set is redrawn while its nominal trajectory breaks a joint velocity or torque limit of
+    the Panda's datasheet, or brings any robot SSL end point below the bench plane;
+``torque``
+    only the limits the paper itself names: the torque limits of constraint (6), and the bench
+    the robot stands on (Fig. 1b); no velocity test;
+``literal``
+    the literal text: the first set drawn uniformly within the joint position limits, no test
+    at all (a rest-to-rest quintic between points inside the position limits stays inside them).
+
+All three examine the same seeded stream of candidate sets in the same order, so a literal
+trajectory is the first candidate of the other two. Seeded: the same seed always gives the
+same trajectory and the same count of rejected sets, by reason.
 """
 
 from __future__ import annotations
@@ -22,6 +35,13 @@ from safestop.validation import check_finite_scalar
 #: max |s'(u)| of the quintic smoothstep, at u = 1/2.
 _PEAK_SPEED = 1.875
 
+#: The samplers, each with the tests a candidate set must pass (docs/fidelity.md).
+SAMPLERS: dict[str, tuple[str, ...]] = {
+    "datasheet": ("velocity", "bench", "torque"),
+    "torque": ("bench", "torque"),
+    "literal": (),
+}
+
 
 @dataclass(frozen=True)
 class TrajectorySample:
@@ -35,7 +55,7 @@ class TrajectorySample:
 
 
 class RandomTrajectoryGenerator:
-    """Draws seeded random nominal trajectories that respect the robot's limits.
+    """Draws seeded random nominal trajectories (within the robot's limits, as the sampler asks).
 
     Parameters
     ----------
@@ -53,11 +73,19 @@ class RandomTrajectoryGenerator:
         Samples per segment at which torques and heights are checked.
     max_draws
         Give up after this many rejected sets (raises ``RuntimeError``).
+    sampler
+        Which candidate sets are kept: ``"datasheet"``, ``"torque"`` or ``"literal"``
+        (:data:`SAMPLERS`).
     """
 
     def __init__(self, robot: RobotModel, start: np.ndarray, *, n_points: int = 5,
                  duration: float = 10.0, bench_clearance: float = 0.05,
-                 check_samples_per_segment: int = 101, max_draws: int = 2_000_000) -> None:
+                 check_samples_per_segment: int = 101, max_draws: int = 2_000_000,
+                 sampler: str = "datasheet") -> None:
+        if sampler not in SAMPLERS:
+            raise ValueError(f"sampler must be one of {', '.join(map(repr, SAMPLERS))}, got {sampler!r}")
+        self.sampler = sampler
+        self._tests = SAMPLERS[sampler]
         self.robot = robot
         self.start = robot.check_configuration("start", start, within_limits=True)
         if int(n_points) != n_points or n_points < 1:
@@ -91,10 +119,13 @@ class RandomTrajectoryGenerator:
         rate = 1.0 / self.duration
         q = path.q(gamma)
         z_min = self._base_z + self.bench_clearance
-        for k in range(m):
-            pts = frame_points(self.robot, self._data, q[k])
-            if np.min(pts[self._moving, 2]) < z_min:
-                return False, "bench"
+        if "bench" in self._tests:
+            for k in range(m):
+                pts = frame_points(self.robot, self._data, q[k])
+                if np.min(pts[self._moving, 2]) < z_min:
+                    return False, "bench"
+        if "torque" not in self._tests:
+            return True, ""
         qd = path.dq(gamma) * rate
         qdd = path.ddq(gamma) * rate**2
         tau = rnea_many(self.robot, self._data, q, qd, qdd)
@@ -109,12 +140,13 @@ class RandomTrajectoryGenerator:
         rng = np.random.default_rng(int(seed))
         lim = self.robot.limits
         counts = {"velocity": 0, "bench": 0, "torque": 0}
+        check_velocity = "velocity" in self._tests
         drawn = 0
         while drawn < self.max_draws:
             # Draw in batches (the velocity test is vectorised); the sets are examined in
             # the order drawn, so the result depends on the seed only.
             batch = rng.uniform(lim.q_min, lim.q_max, size=(self.batch, self.n_points, self.robot.nq))
-            ok_v = self._velocity_ok(batch)
+            ok_v = self._velocity_ok(batch) if check_velocity else np.ones(self.batch, dtype=bool)
             for b in range(self.batch):
                 drawn += 1
                 if not ok_v[b]:

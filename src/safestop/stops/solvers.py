@@ -7,6 +7,17 @@ term exactly; :class:`SQPSolver` is the faithful baseline of the paper (fmincon'
 SciPy's SLSQP, at most 10 iterations, warm-started at t_s,prev, |t_s - t_s,prev| written
 with a slack variable). See docs/method.md for why the exact solver's answer is the true
 optimum of (5) and what SQP-10 gives instead.
+
+SQP-10 comes in two readings of what the paper does with an answer that breaks (6):
+
+``sqp10``
+    the project's study configuration: an infeasible answer is replaced by the upper bound
+    t_max (DEFAULTS.md), flagged and counted;
+``sqp10_fmincon``
+    as MATLAB's fmincon would leave it: after 10 iterations fmincon returns its last iterate
+    (exit flag 0, or -2 with no feasible point found) and the paper's text says nothing of
+    checking it, so the answer is taken as it comes. It is still flagged (``feasible`` False),
+    so the supervisor counts the cycle, but the stop it plans has the solver's t_s.
 """
 
 from __future__ import annotations
@@ -57,7 +68,8 @@ class SolveResult:
     feasible
         Whether ``t_s`` meets every checked constraint (re-checked after the solve).
     flagged
-        The solver did not produce a feasible t_s and the upper bound was substituted.
+        The solver did not produce a feasible t_s; the upper bound was substituted, except
+        for ``sqp10_fmincon``, which keeps the answer as it came (``t_s == raw_t_s``).
     raw_t_s
         What the solver itself returned, before any substitution.
     violation
@@ -124,20 +136,27 @@ class ExactSolver:
         return SolveResult(t, v <= 0.0, False, t, v, evals + 1, self.name, time.perf_counter() - start)
 
 
+#: SLSQP's default finite-difference step (``eps`` of :func:`scipy.optimize.minimize`).
+_SLSQP_EPS = 1.4901161193847656e-08
+
+
 class SQPSolver:
     """The paper's baseline: SQP (SciPy SLSQP) limited to ``max_iter`` iterations.
 
     Variables x = (t_s, e) with e >= |t_s - t_prev| written as two linear inequalities;
     objective w0 t_s + w1 e; nonlinear inequalities 1 - ratio >= 0 at every checked instant
     and joint; warm start x0 = (t_prev, 0). The returned t_s is re-checked; when it is not
-    feasible the result says so (``feasible=False``) and carries the upper bound.
+    feasible the result says so (``feasible=False``, ``flagged=True``) and carries the upper
+    bound, or, with ``as_fmincon``, the answer itself (clipped to the bounds, as fmincon's
+    iterates are).
     """
 
-    name = "sqp10"
-
-    def __init__(self, settings: SolverSettings | None = None, max_iter: int = 10) -> None:
+    def __init__(self, settings: SolverSettings | None = None, max_iter: int = 10,
+                 as_fmincon: bool = False) -> None:
         self.settings = settings or SolverSettings()
         self.max_iter = int(max_iter)
+        self.as_fmincon = bool(as_fmincon)
+        self.name = "sqp10_fmincon" if self.as_fmincon else "sqp10"
 
     def solve(self, problem: StopProblem, t_prev: float, hint: float | None = None) -> SolveResult:
         """SLSQP from the warm start ``t_prev`` (``hint`` is accepted and not used)."""
@@ -147,14 +166,50 @@ class SQPSolver:
         s = self.settings
         t0 = float(np.clip(t_prev, s.t_min, s.t_max))
         counter = [0]
+        lb = np.array([s.t_min, 0.0])
+        ub = np.array([s.t_max, s.t_max - s.t_min + abs(t_prev)])
+        last: list = [None, None]  # the last x at which the constraints were evaluated, and their values
 
         def cons(x: np.ndarray) -> np.ndarray:
-            counter[0] += 1
-            return 1.0 - problem.ratios(float(np.clip(x[0], s.t_min, s.t_max))).ravel()
+            key = x.tobytes()
+            if key != last[0]:
+                counter[0] += 1
+                last[0], last[1] = key, 1.0 - problem.ratios(float(np.clip(x[0], s.t_min, s.t_max))).ravel()
+            return last[1]
+
+        def step(x: np.ndarray, i: int) -> tuple[np.ndarray, float]:
+            # SciPy's forward difference for SLSQP (approx_derivative, '2-point', abs_step = eps):
+            # the step flips sign where it would leave the bounds.
+            h = _SLSQP_EPS
+            if not lb[i] <= x[i] + h <= ub[i] and h <= max(x[i] - lb[i], ub[i] - x[i]):
+                h = -h
+            x1 = x.copy()
+            x1[i] = x[i] + h
+            return x1, (x[i] + h) - x[i]
+
+        def cons_jac(x: np.ndarray) -> np.ndarray:
+            # The same Jacobian SciPy would approximate, without its evaluation at x (cached) and at
+            # x + h e_1 (the constraints do not depend on the slack: that column is exactly 0).
+            f0 = cons(x)
+            x1, dx = step(x, 0)
+            jac = np.zeros((f0.size, 2))
+            jac[:, 0] = (cons(x1) - f0) / dx
+            return jac
+
+        def slack(x: np.ndarray) -> np.ndarray:
+            return np.array([x[1] - (x[0] - t_prev), x[1] + (x[0] - t_prev)])
+
+        def slack_jac(x: np.ndarray) -> np.ndarray:
+            f0 = slack(x)
+            jac = np.empty((2, 2))
+            for i in range(2):
+                x1, dx = step(x, i)
+                jac[:, i] = (slack(x1) - f0) / dx
+            return jac
 
         constraints = [
-            {"type": "ineq", "fun": cons},
-            {"type": "ineq", "fun": lambda x: np.array([x[1] - (x[0] - t_prev), x[1] + (x[0] - t_prev)])},
+            {"type": "ineq", "fun": cons, "jac": cons_jac},
+            {"type": "ineq", "fun": slack, "jac": slack_jac},
         ]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -164,7 +219,7 @@ class SQPSolver:
                     np.array([t0, abs(t0 - t_prev)]),
                     jac=lambda x: np.array([s.w0, s.w1]),
                     method="SLSQP",
-                    bounds=[(s.t_min, s.t_max), (0.0, s.t_max - s.t_min + abs(t_prev))],
+                    bounds=list(zip(lb, ub)),
                     constraints=constraints,
                     options={"maxiter": self.max_iter, "ftol": 1e-9},
                 )
@@ -174,17 +229,23 @@ class SQPSolver:
         raw = t
         v = problem.violation(t) if np.isfinite(t) else np.inf
         flagged = not v <= 0.0
-        if flagged:
+        if flagged and not (self.as_fmincon and np.isfinite(t)):
             t = s.t_max
             v = problem.violation(t)
         return SolveResult(t, v <= 0.0, flagged, raw, v, counter[0] + 1, self.name,
                            time.perf_counter() - start)
 
 
+#: Names accepted by :func:`make_solver`.
+SOLVERS = ("exact", "sqp10", "sqp10_fmincon")
+
+
 def make_solver(name: str, settings: SolverSettings | None = None) -> ExactSolver | SQPSolver:
-    """The solver called ``name``: ``"exact"`` or ``"sqp10"``."""
+    """The solver called ``name``: ``"exact"``, ``"sqp10"`` or ``"sqp10_fmincon"``."""
     if name == "exact":
         return ExactSolver(settings)
     if name == "sqp10":
         return SQPSolver(settings)
-    raise ValueError(f"solver must be 'exact' or 'sqp10', got {name!r}")
+    if name == "sqp10_fmincon":
+        return SQPSolver(settings, as_fmincon=True)
+    raise ValueError(f"solver must be one of {', '.join(map(repr, SOLVERS))}, got {name!r}")

@@ -93,6 +93,22 @@ _QUANTITIES: tuple[_Quantity, ...] = (
 )
 
 _TABLE1_COLUMNS = ("approach", "constraints", "completed", *(q.column for q in _QUANTITIES))
+
+#: The readings of the paper's "root mean square values ... of each of the 100 simulations"
+#: (docs/fidelity.md): definition -> suffix of the RMS columns of a run's summary, and what it means.
+RMS_DEFINITIONS: dict[str, tuple[str, str]] = {
+    "monitored": ("", "each simulation's RMS over its monitored cycles"),
+    "stops": ("_stops", "each simulation's RMS over its executed stops, at the cycle each was triggered"),
+    "all": ("_all", "each simulation's RMS over all its cycles"),
+}
+
+
+def _rms_columns(rms: str) -> dict[str, str]:
+    """Study column of each RMS quantity under one definition (``monitored``: today's columns)."""
+    if rms not in RMS_DEFINITIONS:
+        raise ValueError(f"rms must be one of {', '.join(map(repr, RMS_DEFINITIONS))}, got {rms!r}")
+    suffix = RMS_DEFINITIONS[rms][0]
+    return {q.column: q.column + suffix if q.column.startswith("rms_") else q.column for q in _QUANTITIES}
 _EXTRAS_COLUMNS = (
     "approach", "constraints", "completed", "seed", "worst_path_deviation_joint", "worst_path_deviation_tcp",
     "min_clearance_moving", "contacts_moving", "worst_torque_ratio", "median_solve_us", "infeasible_cycles",
@@ -212,7 +228,7 @@ def _constraints_caption(constraints: str) -> str:
 # Table 1
 # ---------------------------------------------------------------------------------------------
 
-def table1(df: pd.DataFrame, constraints: str, solver: str | None = None) -> pd.DataFrame:
+def table1(df: pd.DataFrame, constraints: str, solver: str | None = None, rms: str = "monitored") -> pd.DataFrame:
     """Table 1 of the paper for one constraint set: mean, std and n of each column, per approach.
 
     Parameters
@@ -224,6 +240,10 @@ def table1(df: pd.DataFrame, constraints: str, solver: str | None = None) -> pd.
         The constraint set to tabulate (``"paper"``, ``"franka"``, ...).
     solver
         Keep only the rows of this solver. Needed when the constraint set was run with several.
+    rms
+        Which samples each simulation's RMS of t_s and r_SZ takes (:data:`RMS_DEFINITIONS`):
+        ``"monitored"`` (the default), ``"stops"`` or ``"all"``; the latter two read the
+        columns ``rms_t_s_stops``, ``rms_r_sz_1_stops``... (``_all``).
 
     Returns
     -------
@@ -254,14 +274,16 @@ def table1(df: pd.DataFrame, constraints: str, solver: str | None = None) -> pd.
         solvers without ``solver``, or repeats a (solver, approach, seed).
     """
     what = "table1"
-    sub = _select(_validated(df, _TABLE1_COLUMNS, what), constraints, solver, what)
+    columns = _rms_columns(rms)
+    required = tuple(columns.get(c, c) for c in _TABLE1_COLUMNS)
+    sub = _select(_validated(df, required, what), constraints, solver, what)
     rows = {}
     for approach in approach_order(sub["approach"].unique()):
         runs = sub[sub["approach"] == approach]
         done = runs["completed"].to_numpy(bool)
         row: dict[tuple[str, str], float] = {}
         for q in _QUANTITIES:
-            values = runs[q.column].to_numpy(float) * q.scale
+            values = runs[columns[q.column]].to_numpy(float) * q.scale
             if q.key == "t_time":
                 values = values[done]
             values = values[np.isfinite(values)]
@@ -278,7 +300,7 @@ def table1(df: pd.DataFrame, constraints: str, solver: str | None = None) -> pd.
         out[(q.label, "n")] = out[(q.label, "n")].astype(int)
     out["simulations"] = out["simulations"].astype(int)
     out["not completed"] = out["not completed"].astype(int)
-    out.attrs.update(constraints=constraints, solver=solver)
+    out.attrs.update(constraints=constraints, solver=solver, rms=rms)
     return out
 
 

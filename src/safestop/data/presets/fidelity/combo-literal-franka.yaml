@@ -1,0 +1,11 @@
+# Fidelity study cell "combo-literal-franka" (safestop fidelity; docs/fidelity.md).
+# Reading: combination: the literal trajectories and the Panda's joint acceleration limits
+trajectory:
+  sampler: literal
+simulation:
+  # t_s / t_s,opt is not a Table 1 figure: the time-optimal reference is skipped (half the CPU time).
+  optimal_reference_every: 0
+study:
+  n_simulations: 30
+  approaches: [path_consistent, quintic]
+  constraint_sets: [franka]

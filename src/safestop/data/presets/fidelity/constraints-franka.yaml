@@ -1,0 +1,10 @@
+# Fidelity study cell "constraints-franka" (safestop fidelity; docs/fidelity.md).
+# Reading: constraint set: torques and the Panda's joint acceleration limits (Franka datasheet),
+# which a real Panda enforces
+simulation:
+  # t_s / t_s,opt is not a Table 1 figure: the time-optimal reference is skipped (half the CPU time).
+  optimal_reference_every: 0
+study:
+  n_simulations: 30
+  approaches: [path_consistent, quintic]
+  constraint_sets: [franka]
