@@ -13,22 +13,20 @@ give a different study than the file says (tests/test_config_fuzz.py fuzzes all 
 - YAML booleans where a number is expected (YAML 1.1 reads ``on``/``yes`` as true, which
   Pydantic would turn into 1), unordered sets where a list is expected, and keys given
   twice in one mapping (PyYAML keeps the last one silently);
-- values the simulation objects refuse (a start pose that is not 7 angles inside the Panda's
-  joint limits, a walking profile whose speeds do not cover its path), sizes that exhaust
-  memory (``stop.n_instants``, ``trajectory.n_points``, a tiny ``supervisor.period``), a
-  trajectory shorter than one control period, the same approach or constraint set named
-  twice, and controller gains that make the simulated tracking loop unstable at the
-  control period.
+- values the simulation objects refuse (a robot description that does not load, SSL radii
+  or a start pose that do not fit its SSL table and joints, a walking profile whose speeds
+  do not cover its path), sizes that exhaust memory (``stop.n_instants``,
+  ``trajectory.n_points``, a tiny ``supervisor.period``), a trajectory shorter than one
+  control period, the same approach or constraint set named twice, and controller gains
+  that make the simulated tracking loop unstable at the control period.
 """
 
 from __future__ import annotations
 
 import cmath
-import json
 import math
 import reprlib
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Literal, get_args, get_origin
 
@@ -98,10 +96,36 @@ def _check_number(x: object, at: tuple) -> None:
         raise _FieldError(f"must be a number, not {type(x).__name__}", at=at, value=x)
 
 
-@lru_cache(maxsize=1)
-def _panda_joint_limits() -> tuple[tuple[float, ...], tuple[float, ...]]:
-    lim = json.loads(resources.files("safestop.data").joinpath("panda_model.json").read_text())["limits"]
-    return tuple(lim["q_min"]), tuple(lim["q_max"])
+@lru_cache(maxsize=32)
+def _robot_facts(description: str) -> tuple[str, int, int, tuple[float, ...], tuple[float, ...]]:
+    """(error, joints, SSLs, q_min, q_max) of a robot description; error is "" when it loads."""
+    from safestop.robot.bundled import description as find
+    from safestop.robot.description import DescriptionError, build_robot
+
+    try:
+        loaded = find(description)
+        robot = build_robot(loaded, ssl_radii=(0.0,) * len(loaded.description.ssls))  # no mesh fit here
+    except DescriptionError as exc:
+        return str(exc), 0, 0, (), ()
+    return "", robot.nq, robot.n_ssl, tuple(robot.limits.q_min), tuple(robot.limits.q_max)
+
+
+def _check_robot(robot: RobotConfig, start: tuple[float, ...] | None) -> None:
+    """The description loads, and the radii and start pose fit it (one error, named)."""
+    error, nq, n_ssl, q_min, q_max = _robot_facts(robot.description)
+    if error:
+        raise _FieldError(error, at=("robot", "description"), value=robot.description)
+    if robot.ssl_radii is not None and len(robot.ssl_radii) != n_ssl:
+        raise _FieldError(f"must give {n_ssl} radii [m], one per SSL of robot {robot.description!r}, not "
+                          f"{len(robot.ssl_radii)}", at=("robot", "ssl_radii"), value=robot.ssl_radii)
+    if start is None:
+        return
+    if len(start) != nq:
+        raise _FieldError(f"must be {nq} joint angles [rad] (robot {robot.description!r}), not {len(start)}",
+                          at=("trajectory", "start"), value=start)
+    for i, (q, lo, hi) in enumerate(zip(start, q_min, q_max)):
+        if not lo <= q <= hi:
+            raise _FieldError(f"is outside the joint limits [{lo}, {hi}] rad", at=("trajectory", "start", i), value=q)
 
 
 def _check_position(v: tuple[float, ...] | float) -> None:
@@ -138,24 +162,34 @@ class _Strict(BaseModel):
 
 
 class RobotConfig(_Strict):
-    """The robot (Franka Panda, Gaz et al. 2019) and its mounting."""
+    """The robot: a description (bundled name or file, docs/robots.md) and overrides of it.
 
-    base_position: tuple[float, float, float] = (0.0, 0.0, 0.80)
+    The default, ``panda``, is the paper's Franka Panda (Gaz et al. 2019). ``None`` means
+    "as the description says" (the Panda's: base at (0, 0, 0.80) m, linear friction, the
+    radii 0.11, 0.09, 0.09, 0.10 m of DEFAULTS.md).
+    """
+
+    description: str = Field("panda", min_length=1)
+    base_position: tuple[float, float, float] | None = None
     gravity: float = Field(9.81, gt=0)
-    friction: Literal["linear", "sigmoid", "none"] = "linear"
+    friction: Literal["linear", "sigmoid", "none"] | None = None
     hand_inertia: bool = False
-    ssl_radii: tuple[float, float, float, float] = (0.11, 0.09, 0.09, 0.10)
+    ssl_radii: tuple[float, ...] | None = None
 
     @field_validator("base_position")
     @classmethod
     def _base_in_cell(cls, v):
-        _check_position(v)
+        if v is not None:
+            for i, x in enumerate(v):
+                _check_number(x, (i,))
+            _check_position(v)
         return v
 
     @field_validator("ssl_radii")
     @classmethod
     def _radii_positive(cls, v):
-        for i, r in enumerate(v):
+        for i, r in enumerate(v or ()):
+            _check_number(r, (i,))
             if not r >= 0:
                 raise _FieldError("must be >= 0", at=(i,), value=r)
         return v
@@ -202,7 +236,8 @@ class HumanConfig(_Strict):
 class TrajectoryConfig(_Strict):
     """Random nominal trajectories."""
 
-    start: tuple[float, ...] = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+    # None: the robot description's ready pose (the Panda's is DEFAULTS.md's).
+    start: tuple[float, ...] | None = None
     n_points: int = Field(5, ge=1, le=100)
     duration: float = Field(10.0, gt=0)
     bench_clearance: float = 0.05
@@ -213,13 +248,10 @@ class TrajectoryConfig(_Strict):
 
     @field_validator("start")
     @classmethod
-    def _start_pose(cls, v):
-        q_min, q_max = _panda_joint_limits()
-        if len(v) != len(q_min):
-            raise _FieldError(f"must be {len(q_min)} joint angles [rad], not {len(v)}", value=v)
-        for i, (q, lo, hi) in enumerate(zip(v, q_min, q_max)):
-            if not lo <= q <= hi:
-                raise _FieldError(f"is outside the joint limits [{lo}, {hi}] rad", at=(i,), value=q)
+    def _start_numbers(cls, v):
+        # Its length and joint limits depend on the robot: checked by Config._consistent.
+        for i, x in enumerate(v or ()):
+            _check_number(x, (i,))
         return v
 
 
@@ -349,6 +381,7 @@ class Config(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
+        _check_robot(self.robot, self.trajectory.start)
         dt = self.supervisor.period
         if not self.trajectory.duration >= dt:
             raise _FieldError(f"trajectory.duration ({self.trajectory.duration}) must be at least one "
@@ -370,21 +403,42 @@ class ConfigError(ValueError):
     """A configuration file that does not validate; the message names field and value."""
 
 
-def _model_at(loc: tuple) -> type[BaseModel] | None:
-    """The configuration model at a location, or None (inside a plain field, or unknown)."""
-    model: type[BaseModel] | None = Config
+def _as_model(ann) -> type[BaseModel] | None:
+    """The model class of an annotation (``X``, ``X | None``, ``str | X``), or None."""
+    if get_origin(ann) is None:
+        return ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    models = [a for a in get_args(ann) if isinstance(a, type) and issubclass(a, BaseModel)]
+    return models[0] if len(models) == 1 and get_origin(ann) is not tuple else None
+
+
+def _model_at(loc: tuple, root: type[BaseModel] | None = None) -> type[BaseModel] | None:
+    """The model at a location, or None (inside a plain field, or unknown).
+
+    ``root`` is the top-level model (default :class:`Config`); an integer part steps into
+    the element model of a ``tuple[X, ...]`` field.
+    """
+    model: type[BaseModel] | None = root or Config
+    element: type[BaseModel] | None = None
     for part in loc:
+        if isinstance(part, int) and not isinstance(part, bool) and element is not None:
+            model, element = element, None
+            continue
         field = model.model_fields.get(part) if model is not None and isinstance(part, str) else None
         ann = field.annotation if field is not None else None
-        model = ann if (get_origin(ann) is None and isinstance(ann, type) and issubclass(ann, BaseModel)) else None
+        model = _as_model(ann)
+        args = get_args(ann) if get_origin(ann) is tuple else ()
+        element = _as_model(args[0]) if args else None
+        for member in get_args(ann) if get_origin(ann) is not tuple else ():
+            if get_origin(member) is tuple and get_args(member):
+                element = _as_model(get_args(member)[0])  # tuple[X, ...] | None
     return model
 
 
-def _dotted(loc: tuple) -> str:
+def _dotted(loc: tuple, root: type[BaseModel] | None = None) -> str:
     """``('robot', 'ssl_radii', 2)`` -> ``robot.ssl_radii[2]``."""
     out = ""
     for i, part in enumerate(loc):
-        if isinstance(part, int) and not isinstance(part, bool) and _model_at(loc[:i]) is None and i > 0:
+        if isinstance(part, int) and not isinstance(part, bool) and _model_at(loc[:i], root) is None and i > 0:
             out += f"[{part}]"
         else:
             name = part if isinstance(part, str) and part.isprintable() else _show(part)
@@ -395,7 +449,8 @@ def _dotted(loc: tuple) -> str:
 _MAX_LISTED = 5
 
 
-def _format(exc: ValidationError, source: str) -> str:
+def _format(exc: ValidationError, source: str, root: type[BaseModel] | None = None,
+            what: str = "configuration") -> str:
     parts: list = []  # messages, and placeholders (tuples) for the unknown keys of a mapping
     unknown: dict[tuple, list] = {}  # unknown keys, one entry per mapping
     for err in exc.errors():
@@ -409,9 +464,9 @@ def _format(exc: ValidationError, source: str) -> str:
             unknown[loc[:-1]].append((loc, value))
             continue
         cause = (err.get("ctx") or {}).get("error")
-        paths = [_dotted(loc)]
+        paths = [_dotted(loc, root)]
         if isinstance(cause, _FieldError):
-            paths = [_dotted(loc + cause.at)] + [_dotted(loc + a) for a in cause.also]
+            paths = [_dotted(loc + cause.at, root)] + [_dotted(loc + a, root) for a in cause.also]
             msg, value = str(cause), cause.value
         elif msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
@@ -422,15 +477,16 @@ def _format(exc: ValidationError, source: str) -> str:
     for i, part in enumerate(parts):
         if isinstance(part, tuple):
             keys = unknown[part]
-            parent = _model_at(part)
+            parent = _model_at(part, root)
             expected = f" (expected one of: {', '.join(parent.model_fields)})" if parent else ""
-            text = f"{', '.join(_dotted(loc) for loc, _ in keys)}: unknown key{'s' if len(keys) > 1 else ''}{expected}"
+            where = ", ".join(_dotted(loc, root) for loc, _ in keys)
+            text = f"{where}: unknown key{'s' if len(keys) > 1 else ''}{expected}"
             if len(keys) == 1:
                 text += f" (got {_show(keys[0][1])})"
             parts[i] = text
     more = len(parts) - _MAX_LISTED
     listed = "; ".join(parts[:_MAX_LISTED]) + (f"; and {more} more" if more > 0 else "")
-    return f"invalid configuration{' ' + source if source else ''}: {listed}"
+    return f"invalid {what}{' ' + source if source else ''}: {listed}"
 
 
 def _source(path: object) -> str:
