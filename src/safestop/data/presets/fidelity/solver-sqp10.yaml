@@ -8,6 +8,9 @@ simulation:
   # t_s / t_s,opt is not a Table 1 figure: the time-optimal reference is skipped (half the CPU time).
   optimal_reference_every: 0
 study:
-  n_simulations: 30
+  # 16 seeds, not 30: each approach (2) run stops about 60 times and never finishes the task (every
+  # SLSQP answer that misses the limit by round-off becomes a 2 s stop), so each costs the full
+  # 120 s cap, about 80 s of wall time on the shared 2-core machine.
+  n_simulations: 16
   approaches: [path_consistent, quintic]
   constraint_sets: [paper]
