@@ -1,0 +1,150 @@
+"""The bundled robots: dynamics and SSL kinematics against Pinocchio on the URDF, and studies."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from safestop.config import default_config, parse_config
+from safestop.robot import kernels
+from safestop.robot.bundled import BUNDLED, description, load_robot
+from safestop.robot.chain import SerialChain
+from safestop.robot.description import urdf_path
+from safestop.robot.dynamics import rnea
+from safestop.robot.kinematics import frame_points_and_velocities, ssl_segments
+from safestop.study.runner import run_study
+
+DATA = Path(__file__).parent / "data"
+URDF_ROBOTS = ("panda-urdf", "ur5", "xarm7")
+
+
+def _reference(name: str):
+    """Pinocchio's own model of the URDF, reduced to the description's joints, in the base frame."""
+    loaded = description(name)
+    d = loaded.description
+    full = pin.buildModelFromUrdf(str(urdf_path(loaded)))
+    used = d.joints or tuple(full.names[1:])
+    locked = [full.getJointId(j) for j in full.names[1:] if j not in used]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
+    base = pin.SE3(pin.rpy.rpyToMatrix(*d.base.rpy), np.array(d.base.position))
+    # Torques do not depend on where the base stands, only on gravity seen from the base.
+    model.gravity = pin.Motion(base.rotation.T @ np.array([0.0, 0.0, -9.81]), np.zeros(3))
+    return model, base, d
+
+
+def _ref_point(model, data, d, base, ref) -> np.ndarray:
+    if isinstance(ref, str):
+        frame, point = ref, np.zeros(3)
+    else:
+        frame, point = ref.frame, np.array(ref.point)
+    return base.act(data.oMf[model.getFrameId(frame)].act(point))
+
+
+def _states(robot, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    lim = robot.limits
+    for _ in range(n):
+        yield (rng.uniform(lim.q_min, lim.q_max), rng.uniform(-lim.qd_max, lim.qd_max),
+               rng.uniform(-10.0, 10.0, robot.nq))
+
+
+@pytest.mark.parametrize("name", URDF_ROBOTS)
+def test_inverse_dynamics_and_ssl_end_points_equal_pinocchio_on_the_urdf(name):
+    robot = load_robot(name)
+    model, base, d = _reference(name)
+    data, ref_data = robot.create_data(), model.createData()
+    fr = robot.friction
+    for q, qd, qdd in _states(robot, 25, seed=11):
+        tau_ref = pin.rnea(model, ref_data, q, qd, qdd)
+        if fr.kind == "linear":
+            tau_ref = tau_ref + np.array(model.damping) * qd + np.array(model.friction) * np.sign(qd)
+        np.testing.assert_allclose(rnea(robot, data, q, qd, qdd), tau_ref, rtol=0, atol=1e-9)
+        pin.forwardKinematics(model, ref_data, q)
+        pin.updateFramePlacements(model, ref_data)
+        pos, _ = frame_points_and_velocities(robot, data, q, qd)
+        a, b = ssl_segments(robot, pos)
+        for k, s in enumerate(d.ssls):
+            np.testing.assert_allclose(a[k], _ref_point(model, ref_data, d, base, s.start), atol=1e-9)
+            np.testing.assert_allclose(b[k], _ref_point(model, ref_data, d, base, s.end), atol=1e-9)
+
+
+@pytest.mark.skipif(not kernels.NUMBA_AVAILABLE, reason="the compiled chain needs Numba")
+@pytest.mark.parametrize("name", BUNDLED)
+def test_the_compiled_chain_equals_pinocchio_for_every_bundled_robot(name):
+    robot = load_robot(name)
+    chain = SerialChain.from_robot(robot)  # generic: any serial revolute chain
+    data = robot.create_data()
+    states = list(_states(robot, 25, seed=5))
+    q, qd, qdd = (np.ascontiguousarray(np.array(x)) for x in zip(*states))
+    tau = chain.rnea(q, qd, qdd)
+    pos, vel = chain.point_kinematics(q, qd)
+    for k in range(len(q)):
+        np.testing.assert_allclose(tau[k], rnea(robot, data, q[k], qd[k], qdd[k]), rtol=0, atol=1e-9)
+        p_ref, v_ref = frame_points_and_velocities(robot, data, q[k], qd[k])
+        np.testing.assert_allclose(pos[k], p_ref, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(vel[k], v_ref, rtol=0, atol=1e-9)
+
+
+def test_every_bundled_robot_documents_the_source_of_limits_not_in_its_urdf():
+    for name in BUNDLED:
+        d = description(name).description
+        for key in ("acceleration", "torque_rate"):
+            assert key in d.limits.sources, (name, key)
+        assert d.friction.source, name
+
+
+_VOLATILE = {"wall_seconds", "verify_seconds", "median_solve_us", "config_hash"}
+
+
+def _study(tmp_path, overrides: dict, n: int, approaches, sets) -> list[dict]:
+    d = default_config().model_dump(mode="json")
+    for section, values in overrides.items():
+        d[section].update(values)
+    d["study"].update(n_simulations=n, approaches=list(approaches), constraint_sets=list(sets))
+    return run_study(parse_config(d), tmp_path, workers=1, progress=False)
+
+
+def test_the_panda_default_gives_the_stored_study_numbers(tmp_path):
+    """A 3-seed study of the default configuration against the numbers stored before robot
+    descriptions existed (tests/data/panda_study_3seeds.json, written by the code as it was)."""
+    stored = json.loads((DATA / "panda_study_3seeds.json").read_text())
+    want = [("path_consistent", "paper"), ("quintic", "paper")]  # the file also holds franka and (3)
+    rows = _study(tmp_path, {}, 3, ("path_consistent", "quintic"), ("paper",))
+    got = {(r["seed"], r["approach"], r["constraints"]): r for r in rows}
+    checked = 0
+    for ref in stored:
+        key = (ref["seed"], ref["approach"], ref["constraints"])
+        if key[1:] not in want:
+            continue
+        row = got[key]
+        for k, v in ref.items():
+            if k in _VOLATILE:
+                continue
+            if isinstance(v, float):
+                assert row[k] == pytest.approx(v, rel=1e-9, abs=1e-12), (key, k)
+            elif v is None:
+                assert row[k] is None or (isinstance(row[k], float) and math.isnan(row[k])), (key, k)
+            else:
+                assert row[k] == v, (key, k)
+        checked += 1
+    assert checked == 6
+
+
+@pytest.mark.parametrize("name", ["ur5", "xarm7"])
+def test_a_five_seed_study_runs_on_the_robot_with_no_contact_while_moving(tmp_path, name):
+    rows = _study(tmp_path, {"robot": {"description": name},
+                             "simulation": {"ideal_tracking": True, "time_cap": 40.0}},
+                  5, ("path_consistent",), ("paper",))
+    assert len(rows) == 5 and {r["seed"] for r in rows} == set(range(5))
+    for r in rows:
+        assert r["completed"], r
+        assert r["contacts_moving"] == 0, r
+        assert r["min_clearance_moving"] > 0.0
+        assert r["worst_torque_ratio"] <= 1.0 + 1e-6
+        assert all(math.isfinite(r[f"rms_r_sz_{i}"]) for i in range(1, 5))
+    assert sum(r["r_stops"] for r in rows) > 0  # the person does come close: the test is not empty

@@ -1,0 +1,157 @@
+"""Robot description files: what loads, and bad files refused with the field and the value."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from safestop.cli import main
+from safestop.config import ConfigError, parse_config
+from safestop.robot.bundled import BUNDLED, description, load_robot
+from safestop.robot.description import (
+    DescriptionError,
+    build_robot,
+    example_robot_data_share,
+    load_description,
+)
+
+ERD = example_robot_data_share()
+UR5_URDF = "package://example-robot-data/robots/ur_description/urdf/ur5_joint_limited_robot.urdf"
+
+
+def ur5_dict() -> dict:
+    """The bundled UR5 description as a mapping, to break one field at a time."""
+    d = description("ur5").description.model_dump(mode="json", exclude_defaults=True)
+    return yaml.safe_load(yaml.safe_dump(d))
+
+
+def write(tmp_path: Path, data: dict, name: str = "robot.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def load(path: Path):
+    return build_robot(load_description(path))
+
+
+def test_a_user_file_with_points_in_link_frames_and_overrides_loads(tmp_path):
+    d = ur5_dict()
+    d["name"] = "my-ur5"
+    d["base"] = {"position": [0.1, 0.2, 0.9], "rpy": [0.0, 0.0, 1.0]}
+    d["tcp"] = {"frame": "tool0", "point": [0.0, 0.0, 0.15]}
+    d["limits"]["torque"] = [100.0, 100.0, 100.0, 20.0, 20.0, 20.0]
+    d["friction"] = {"model": "linear", "viscous": [1.0] * 6, "coulomb": [0.5] * 6}
+    robot = load(write(tmp_path, d))
+    assert robot.name == "my-ur5" and robot.nq == 6 and robot.n_ssl == 4
+    np.testing.assert_array_equal(robot.limits.tau_max, [100, 100, 100, 20, 20, 20])
+    np.testing.assert_array_equal(robot.limits.qd_max, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2])  # from the URDF
+    assert robot.friction.kind == "linear" and robot.tcp_frame == "safestop_tcp"
+    assert robot.limits.tau_dot_max is None  # none in the URDF, none given
+
+
+def test_a_relative_urdf_path_is_relative_to_the_description_file(tmp_path):
+    src = ERD / "example-robot-data/robots/ur_description/urdf/ur5_joint_limited_robot.urdf"
+    (tmp_path / "urdf").mkdir()
+    shutil.copy(src, tmp_path / "urdf" / "ur5.urdf")
+    d = ur5_dict()
+    d["urdf"] = "urdf/ur5.urdf"
+    robot = load(write(tmp_path, d))
+    assert robot.nq == 6
+
+
+def test_the_panda_description_builds_todays_panda():
+    from safestop.robot.panda import build_panda
+
+    robot, ref = load_robot("panda"), build_panda()
+    assert robot.ssls == ref.ssls and robot.point_frames == ref.point_frames
+    for name in ("q_min", "q_max", "qd_max", "qdd_max", "tau_max", "tau_dot_max"):
+        np.testing.assert_array_equal(getattr(robot.limits, name), getattr(ref.limits, name))
+    np.testing.assert_array_equal(robot.ready, [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+
+@pytest.mark.parametrize(("change", "expected"), [
+    (lambda d: d["ssls"][1].update(end="no_such_link"), "ssls[1].end: 'no_such_link' is not a frame"),
+    (lambda d: d.update(tcp="tool9"), "tcp: 'tool9' is not a frame"),
+    (lambda d: d.update(ready=[0.0] * 5), "ready: has 5 angles but the robot has 6 joints"),
+    (lambda d: d["limits"].update(acceleration=[5.0] * 7), "limits.acceleration: has 7 values but the robot has 6"),
+    (lambda d: d["ssls"][0].update(radius=-0.1), "ssls[0].radius: must be >= 0 [m] or 'fit' (got -0.1)"),
+    (lambda d: d.update(colour="red"), "colour: unknown key"),
+    (lambda d: d["ssls"][2].update(colour="red"), "ssls[2].colour: unknown key (expected one of: name, start"),
+    (lambda d: d.update(joints=["shoulder_pan_joint", "elbow_joint", "nope"]), "joints[2]: is not a joint"),
+    (lambda d: d.update(urdf="missing.urdf"), "urdf: file 'missing.urdf' not found"),
+    (lambda d: d.update(model="panda-gaz-2019"), "give exactly one of 'urdf'"),
+    (lambda d: d["ssls"][0].update(radius=True), "must be a number or a name, not a boolean"),
+    (lambda d: d.update(ready=[0.0, -1.571, 1.571, -1.571, -1.571, 9.0]), "ready[5]: is outside the joint limits"),
+    (lambda d: d["limits"].pop("acceleration"), "limits.acceleration: the URDF has no such limit"),
+    (lambda d: d["ssls"][3].update(links=["wrist_9_link"]), "ssls[3].links[0]: is not a link"),
+])
+def test_bad_description_files_fail_naming_the_field(tmp_path, change, expected):
+    d = ur5_dict()
+    change(d)
+    with pytest.raises(DescriptionError) as err:
+        load(write(tmp_path, d))
+    assert expected in str(err.value)
+
+
+def test_a_missing_mesh_fails_when_the_ssls_are_fitted(tmp_path):
+    src = ERD / "example-robot-data/robots/ur_description/urdf/ur5_joint_limited_robot.urdf"
+    text = src.read_text().replace("ur5/collision/forearm.stl", "ur5/collision/forearm_gone.stl")
+    (tmp_path / "ur5.urdf").write_text(text)
+    d = ur5_dict()
+    d["urdf"] = "ur5.urdf"
+    d["ssls"][2]["radius"] = "fit"
+    with pytest.raises(ValueError, match=r"forearm_gone\.stl could not be found"):
+        load(write(tmp_path, d))
+
+
+def test_not_yaml_and_not_a_mapping_are_refused(tmp_path):
+    (tmp_path / "a.yaml").write_text("name: [unclosed")
+    with pytest.raises(DescriptionError, match="not valid YAML"):
+        load_description(tmp_path / "a.yaml")
+    (tmp_path / "b.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(DescriptionError, match="top level must be a mapping"):
+        load_description(tmp_path / "b.yaml")
+    with pytest.raises(DescriptionError, match="unknown robot 'ur6'"):
+        description("ur6")
+
+
+def test_the_configuration_names_a_robot_and_checks_radii_and_start_against_it(tmp_path):
+    cfg = parse_config({"robot": {"description": "xarm7"}})
+    assert cfg.robot.description == "xarm7" and cfg.trajectory.start is None
+    with pytest.raises(ConfigError, match=r"robot\.ssl_radii: must give 4 radii"):
+        parse_config({"robot": {"description": "ur5", "ssl_radii": [0.1, 0.1, 0.1]}})
+    with pytest.raises(ConfigError, match=r"trajectory\.start: must be 6 joint angles"):
+        parse_config({"robot": {"description": "ur5"}, "trajectory": {"start": [0.0] * 7}})
+    with pytest.raises(ConfigError, match=r"robot\.description: unknown robot"):
+        parse_config({"robot": {"description": "kuka"}})
+    d = ur5_dict()
+    d["tcp"] = "tool9"
+    path = write(tmp_path, d)
+    with pytest.raises(ConfigError, match=r"robot\.description: invalid robot description .*tcp: 'tool9'"):
+        parse_config({"robot": {"description": str(path)}})
+
+
+def test_safestop_robots_lists_every_bundled_robot(capsys):
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    for name in BUNDLED:
+        assert f"\n{name} " in out
+    assert " 6    4 " in out  # the UR5: six joints, four SSLs
+
+
+def test_fit_ssl_writes_a_description_that_loads_with_the_fitted_radii(tmp_path, capsys):
+    d = ur5_dict()
+    d["ssls"] = [d["ssls"][1], d["ssls"][2]]  # the two rigid SSLs: exact and quick to fit
+    d["ssls"][0]["radius"] = 0.5
+    src = write(tmp_path, d, "mine.yaml")
+    out = tmp_path / "sub" / "fitted.yaml"
+    assert main(["robot", "fit-ssl", str(src), "-o", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "0.5000" in report and "exact (rigid)" in report
+    robot = load(out)
+    np.testing.assert_allclose(robot.ssl_radii, [0.0880, 0.0801], atol=1e-4)
