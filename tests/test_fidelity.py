@@ -95,6 +95,7 @@ def test_fidelity_runs_resumes_and_reports_every_rms_definition(tmp_path, monkey
     for rms in ("monitored", "stops", "all"):
         assert f"(`{rms}`)" in text
     assert " / 317 |" in text and " / 0.60 |" in text and " / 0.03 |" in text
+    assert "Change of each mean from `default`" in text and "| `resume-dwell` | " in text
     csv = pd.read_csv(tmp_path / "fidelity.csv")
     assert set(csv["rms"]) == {"monitored", "stops", "all"} and set(csv["cell"]) == set(names)
 
@@ -114,3 +115,7 @@ def test_cell_summary_ratios_are_the_paper_definitions():
     assert fidelity.PAPER_RATIOS["t_s (1)/(2)"] == pytest.approx(0.596, abs=1e-3)
     assert fidelity.PAPER_RATIOS["r_SZ (2)-(1) [m]"] == pytest.approx(0.03)
     assert math.isnan(s["infeasible cycles"])
+    # The effect of a cell is its mean minus the reference's.
+    other = pd.DataFrame(rows).assign(r_stops=lambda d: d["r_stops"] + 2)
+    text = fidelity.effects_markdown({"default": pd.DataFrame(rows), "other": other})
+    assert "| `other` | +0 | +0.00 | +0.00 | +0.00 | +0.00 | +0.00 | +2.0 | +0 |" in text

@@ -318,6 +318,32 @@ def fidelity_tables(results: dict[str, pd.DataFrame], rms: str = "monitored") ->
     return "\n".join(lines) + "\n"
 
 
+def effects_markdown(results: dict[str, pd.DataFrame], rms: str = "monitored", reference: str = "default") -> str:
+    """Markdown: how far each cell moves each Table 1 mean from the reference cell (ours - reference).
+
+    The seeds of a cell and of the reference need not be the same number; each mean is over the
+    cell's own seeds (all cells start from seed 0).
+    """
+    if reference not in results or results[reference].empty:
+        return ""
+    base = cell_summary(results[reference], rms)
+    head = ["cell", *(f"{t.split(' [')[0]} {label}" for label in ("(1)", "(2)") for t, _, _ in _FIGURES)]
+    lines = [f"Change of each mean from `{reference}` (RMS over "
+             f"{RMS_DEFINITIONS[rms][1].split(' over ', 1)[1]}; t_s in ms, radii in m, T-TIME in s).", "",
+             "| " + " | ".join(head) + " |", "|" + "|".join([":---"] + ["---:"] * (len(head) - 1)) + "|"]
+    for name, df in results.items():
+        if name == reference or df.empty:
+            continue
+        s = cell_summary(df, rms)
+        cells = [f"`{name}`"]
+        for label in ("(1)", "(2)"):
+            for _, key, dec in _FIGURES:
+                d = s[f"{key} {label}"] - base[f"{key} {label}"]
+                cells.append(f"{d:+.{dec}f}" if math.isfinite(d) else "–")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def as_rms(df: pd.DataFrame, rms: str) -> pd.DataFrame:
     """A copy of a study frame whose RMS columns are those of another definition (for Fig. 3)."""
     suffix = RMS_DEFINITIONS[rms][0]
@@ -337,7 +363,7 @@ def write_fidelity(results: dict[str, pd.DataFrame], out_dir: str | Path, wall_s
         parts += [f"Wall time of this invocation: {wall_seconds:.0f} s.", ""]
     for rms in RMS_DEFINITIONS:
         parts += [f"## RMS over {RMS_DEFINITIONS[rms][1].split(' over ', 1)[1]} (`{rms}`)", "",
-                  fidelity_tables(results, rms)]
+                  fidelity_tables(results, rms), effects_markdown(results, rms)]
     path = out / "fidelity.md"
     path.write_text("\n".join(parts))
     records = []
@@ -374,5 +400,5 @@ def fidelity_main(out_dir: str | Path, names: Sequence[str], *, n: int | None = 
 
 
 __all__ = ["CELLS", "Cell", "PAPER_RATIOS", "as_rms", "cell", "cell_config", "cell_summary", "cells_of",
-           "changed_keys", "fidelity_main", "fidelity_tables", "preset_names", "run_fidelity", "stored_results",
-           "write_fidelity"]
+           "changed_keys", "effects_markdown", "fidelity_main", "fidelity_tables", "preset_names", "run_fidelity",
+           "stored_results", "write_fidelity"]
