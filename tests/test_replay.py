@@ -289,3 +289,18 @@ def test_play_advances_the_time_and_pause_stops_it(page):
     i = page.evaluate("safestopReplay.index")
     page.wait_for_timeout(200)
     assert page.evaluate("safestopReplay.index") == i and not page.evaluate("safestopReplay.playing")
+
+
+def test_dragging_the_view_orbits_the_camera_without_changing_the_time(page):
+    _seek_with_scrub_bar(page, 30)
+    before = _canvas_pixels(page)
+    box = page.locator("#view canvas").bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 150, y + 20, steps=8)
+    page.mouse.up()
+    page.wait_for_timeout(100)
+    after = _canvas_pixels(page)
+    assert page.evaluate("safestopReplay.index") == 30
+    assert (np.abs(after - before).sum(axis=2) > 30).mean() > 0.01
