@@ -144,7 +144,7 @@ def load_run(path: str | Path, *, stem: str | None = None, config: str | Path | 
     if columns["t"].size < 1:
         raise ReplayError(f"run: {series} holds no cycles")
     if isinstance(config, Config):
-        cfg, where = config, "given configuration"
+        cfg, where = config, "run's configuration"
     elif config is not None:
         cfg, where = load_config(config), str(config)
     else:
