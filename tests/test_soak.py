@@ -107,7 +107,7 @@ def test_a_task_that_starts_next_to_the_person(at_rest):
     # moves for t_r + t_s before it stops (the supervisor starts on the nominal law). Held at
     # rest behind the resume check, the robot does not move until the person has gone.
     soak = Soak(parse_config(short_tasks()), start_at_rest=at_rest)
-    start = np.array(soak.cfg.trajectory.start)
+    start = soak.robot.ready.copy()  # trajectory.start is None: the description's ready pose
     sup = soak._new_task(0, start, 0.0).sup
     tcp = soak.chain.point_kinematics(start, np.zeros(7))[0][-1] if soak.chain is not None else \
         soak_runner.frame_points(soak.robot, soak.robot.create_data(), start)[-1]

@@ -57,24 +57,49 @@ def cmd_run(args) -> int:
         raise SystemExit(f"safestop run: --approach: {exc}") from None
     if args.seed < 0:
         raise SystemExit(f"safestop run: --seed must be >= 0, got {args.seed}")
+    if args.robot is not None:
+        from safestop.config import parse_config
+
+        data = cfg.model_dump(mode="json")
+        data["robot"]["description"] = args.robot
+        try:
+            cfg = parse_config(data, "--robot")
+        except ConfigError as exc:
+            raise SystemExit(f"safestop run: {exc}") from None
     out = _writable_dir(args.out)
     robot = make_robot(cfg)
-    sample = make_generator(cfg, robot).sample(args.seed)
+    duration = None
+    if args.path is not None:
+        from safestop.paths.path_file import PathFileError, load_path
+
+        try:
+            loaded = load_path(args.path, robot, kind=args.path_kind, segment_time=args.segment_time)
+        except PathFileError as exc:
+            raise SystemExit(f"safestop run: --path: {exc}") from None
+        path, duration, rejected = loaded.path, loaded.duration, 0
+    else:
+        sample = make_generator(cfg, robot).sample(args.seed)
+        path, rejected = sample.path, sample.rejected
     options = make_options(cfg)
     if args.ideal_tracking:
         options.ideal_tracking = True
-    res = simulate(robot, sample.path, make_constraints(cfg, robot, args.constraints), approach,
-                   make_solver_from(cfg, args.solver), human=make_human(cfg),
-                   settings=make_supervisor_settings(cfg), options=options)
-    res.summary.update(seed=args.seed, rejected_trajectories=sample.rejected)
+    try:
+        res = simulate(robot, path, make_constraints(cfg, robot, args.constraints), approach,
+                       make_solver_from(cfg, args.solver), human=make_human(cfg),
+                       settings=make_supervisor_settings(cfg, duration), options=options)
+    except (ValueError, NotImplementedError) as exc:  # e.g. an approach the robot's limits cannot serve
+        raise SystemExit(f"safestop run: {exc}") from None
+    res.summary.update(seed=args.seed, rejected_trajectories=rejected, robot=robot.name,
+                       path_file=str(args.path) if args.path else "")
     paths = write_run(res, out)
-    fig = plot_run(res.series, res.summary, out / "fig2.png", sample.path.waypoint_gammas())
+    fig = plot_run(res.series, res.summary, out / "fig2.png", path.waypoint_gammas())
     # The configuration beside the run, so that 'safestop replay' rebuilds the same scene.
     (out / "config.yaml").write_text(config_to_yaml(cfg))
     s = res.summary
-    print(f"approach {s['approach']} ({s['constraints']} limits, solver {s['solver']}), seed {args.seed}")
+    task = f"path {args.path}" if args.path else f"seed {args.seed}"
+    print(f"robot {robot.name}, approach {s['approach']} ({s['constraints']} limits, solver {s['solver']}), {task}")
     print(f"  T-TIME {s['t_time']:.3f} s, R-STOPS {s['r_stops']}, RMS t_s {s['rms_t_s'] * 1e3:.1f} ms, "
-          + ", ".join(f"RMS r_SZ,{i} {s[f'rms_r_sz_{i}']:.3f} m" for i in range(1, 5)))
+          + ", ".join(f"RMS r_SZ,{i} {s[f'rms_r_sz_{i}']:.3f} m" for i in range(1, robot.n_ssl + 1)))
     print(f"  min clearance while moving {s['min_clearance_moving']:.3f} m, contacts {s['contacts_moving']}, "
           f"worst verified torque ratio {s['worst_torque_ratio']:.3f}, saturated cycles {s['saturated_cycles']}")
     print(f"  wall {s['wall_seconds']:.2f} s; wrote {paths['series']}, {paths['summary']}, {fig}")
@@ -220,7 +245,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_config)
 
     r = sub.add_parser("run", help="one closed-loop simulation, with its Fig. 2")
-    r.add_argument("--approach", default="path_consistent", help="path_consistent (1) or quintic (2)")
+    r.add_argument("--approach", default="path_consistent",
+                   help="path_consistent (1, the paper's), quintic (2, the paper's baseline), time_optimal (3, "
+                        "time-optimal braking along the path) or time_optimal_smooth (3s, with torque-rate limits)")
+    r.add_argument("--robot", default=None, metavar="NAME_OR_FILE",
+                   help="a bundled robot (see 'safestop robots') or a description file (default: the "
+                        "configuration's, panda)")
+    r.add_argument("--path", default=None, metavar="FILE",
+                   help="the nominal path from a CSV file (joint waypoints, or t, q1..qn samples) instead of "
+                        "the seeded random trajectory")
+    r.add_argument("--path-kind", default="auto", choices=["auto", "waypoints", "trajectory"],
+                   help="how to read --path (auto: a trajectory if the first header column is t or time)")
+    r.add_argument("--segment-time", type=float, default=2.0,
+                   help="seconds of each rest-to-rest quintic between --path waypoints (default 2)")
     r.add_argument("--constraints", default="paper", choices=["paper", "franka"])
     r.add_argument("--solver", default=None, choices=list(SOLVERS))
     r.add_argument("--seed", type=int, default=0)
@@ -264,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("config", help="YAML configuration")
     _add_study_options(st, "results/study")
     st.set_defaults(func=cmd_study)
+
+    from safestop.robot.commands import add_parsers as add_robot_parsers
+
+    add_robot_parsers(sub)
 
     from safestop.faults.command import add_parser as add_faults_parser
 

@@ -7,8 +7,8 @@ import numpy as np
 from safestop.config import Config
 from safestop.human import HumanBody, WalkingMotion
 from safestop.paths.random_trajectory import RandomTrajectoryGenerator
-from safestop.robot.model import RobotModel, SSLSpec
-from safestop.robot.panda import PANDA_SSLS, build_panda
+from safestop.robot.bundled import load_robot
+from safestop.robot.model import RobotModel
 from safestop.separation.protective_distance import SeparationParameters
 from safestop.simulation.plant import ControllerGains
 from safestop.simulation.run import SimulationOptions
@@ -18,10 +18,10 @@ from safestop.supervisor.supervisor import SupervisorSettings
 
 
 def make_robot(cfg: Config, mass_scale: float = 1.0) -> RobotModel:
+    """The robot of ``cfg.robot``: its description (bundled name or file) with the overrides."""
     r = cfg.robot
-    ssls = tuple(SSLSpec(s.name, s.start_frame, s.end_frame, rad) for s, rad in zip(PANDA_SSLS, r.ssl_radii))
-    return build_panda(base_position=r.base_position, gravity=r.gravity, friction=r.friction,
-                       hand_inertia=r.hand_inertia, ssls=ssls, mass_scale=mass_scale)
+    return load_robot(r.description, base_position=r.base_position, gravity=r.gravity, friction=r.friction,
+                      hand_inertia=r.hand_inertia, ssl_radii=r.ssl_radii, mass_scale=mass_scale)
 
 
 def make_human(cfg: Config) -> WalkingMotion:
@@ -32,14 +32,20 @@ def make_human(cfg: Config) -> WalkingMotion:
 
 def make_generator(cfg: Config, robot: RobotModel) -> RandomTrajectoryGenerator:
     t = cfg.trajectory
-    return RandomTrajectoryGenerator(robot, np.array(t.start), n_points=t.n_points, duration=t.duration,
+    start = np.array(t.start) if t.start is not None else robot.ready
+    if start is None:
+        raise ValueError(f"robot {robot.name!r} has no ready pose: set trajectory.start")
+    return RandomTrajectoryGenerator(robot, start, n_points=t.n_points, duration=t.duration,
                                      bench_clearance=t.bench_clearance, sampler=t.sampler)
 
 
-def make_supervisor_settings(cfg: Config) -> SupervisorSettings:
+def make_supervisor_settings(cfg: Config, duration: float | None = None) -> SupervisorSettings:
+    """The supervisor of ``cfg``; ``duration`` is t_n of a path loaded from a file (default
+    ``trajectory.duration``)."""
     s = cfg.supervisor
     sep = SeparationParameters(s.reaction_time, s.human_speed, s.xi)
-    return SupervisorSettings(s.period, sep, 1.0 / cfg.trajectory.duration, s.resume_blend, s.max_data_age,
+    t_n = cfg.trajectory.duration if duration is None else duration
+    return SupervisorSettings(s.period, sep, 1.0 / t_n, s.resume_blend, s.max_data_age,
                               s.resume_hysteresis, resume_dwell=s.resume_dwell)
 
 
@@ -57,3 +63,52 @@ def make_options(cfg: Config) -> SimulationOptions:
     return SimulationOptions(time_cap=s.time_cap, ideal_tracking=s.ideal_tracking,
                              gains=ControllerGains(s.kp, s.kd), verify_stops=s.verify_stops,
                              optimal_reference_every=s.optimal_reference_every)
+
+
+def make_supervisor(robot: RobotModel | str, path, constraints: str | ConstraintSet = "paper", *,
+                    approach: str = "path_consistent", solver: str | None = None, duration: float | None = None,
+                    config: Config | None = None, safe: bool = True):
+    """A :class:`~safestop.supervisor.Supervisor` for a robot, a path and a constraint set, in one call.
+
+    Parameters
+    ----------
+    robot
+        A :class:`RobotModel`, or a bundled robot name / description file.
+    path
+        A :class:`~safestop.paths.path_file.LoadedPath` (from ``safestop.load_path``), a CSV
+        file name, or a ``QuinticPath`` / ``SplinePath`` (then ``duration`` is its t_n).
+    constraints
+        ``"paper"`` (torque limits, constraint (6)), ``"franka"`` (plus joint accelerations)
+        or a :class:`ConstraintSet`.
+    approach
+        ``path_consistent`` (1), ``quintic`` (2), ``time_optimal`` (3), ``time_optimal_smooth`` (3s).
+    solver
+        Stop-time solver (default the configuration's, ``exact``).
+    duration
+        t_n [s] of a bare path (default: the loaded path's, else ``trajectory.duration``).
+    config
+        Supervisor, stop-problem and separation settings (default :func:`default_config`).
+    safe
+        Use the library's safe supervisor (:func:`library_supervisor`: start at rest, every
+        monitor, fallback braking, verified stops) rather than the paper's study behaviour.
+    """
+    from safestop.config import default_config
+    from safestop.paths.path_dynamics import PathDynamics
+    from safestop.paths.path_file import LoadedPath, load_path
+    from safestop.stops.planners import make_planner
+    from safestop.supervisor.supervisor import Supervisor
+
+    cfg = config or default_config()
+    if safe:
+        cfg = library_supervisor(cfg)
+    if not isinstance(robot, RobotModel):
+        robot = load_robot(robot)
+    if isinstance(path, (str,)) or hasattr(path, "__fspath__"):
+        path = load_path(path, robot)
+    if isinstance(path, LoadedPath):
+        duration = path.duration if duration is None else duration
+        path = path.path
+    cs = constraints if isinstance(constraints, ConstraintSet) else make_constraints(cfg, robot, constraints)
+    pd = PathDynamics(robot, path)
+    planner = make_planner(approach, pd, cs)
+    return Supervisor(pd, planner, make_solver_from(cfg, solver), make_supervisor_settings(cfg, duration))

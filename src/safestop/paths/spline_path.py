@@ -17,15 +17,37 @@ from safestop.validation import as_finite_array
 
 
 class SplinePath:
-    """q(gamma) = clamped cubic spline through waypoints at gamma_k = k / K."""
+    """q(gamma) = clamped cubic spline through waypoints at gamma_k (default k / K).
 
-    def __init__(self, waypoints: np.ndarray) -> None:
+    Parameters
+    ----------
+    waypoints
+        Array (K + 1, n).
+    gammas
+        Optional increasing knots from 0 to 1 (a time-sampled trajectory: gamma_k = t_k / t_n).
+    segments
+        Optional number of segments that tables along the path are sized by (the path
+        dynamics grid has a fixed number of nodes per segment); default K.
+    """
+
+    def __init__(self, waypoints: np.ndarray, gammas: np.ndarray | None = None, *,
+                 segments: int | None = None) -> None:
         wp = as_finite_array("SplinePath.waypoints", waypoints, shape=(None, None))
         if wp.shape[0] < 2:
             raise ValueError(f"SplinePath.waypoints needs at least 2 points, got {wp.shape[0]}")
         self.waypoints = wp
-        self.n_segments = wp.shape[0] - 1
-        self._spline = CubicSpline(np.linspace(0.0, 1.0, wp.shape[0]), wp, bc_type="clamped", axis=0)
+        if gammas is None:
+            knots = np.linspace(0.0, 1.0, wp.shape[0])
+        else:
+            knots = as_finite_array("SplinePath.gammas", gammas, shape=(wp.shape[0],))
+            if knots[0] != 0.0 or knots[-1] != 1.0 or np.any(np.diff(knots) <= 0.0):
+                raise ValueError("SplinePath.gammas must increase strictly from 0 to 1")
+        self.knots = knots
+        self._targets = gammas is None
+        self.n_segments = int(segments) if segments is not None else wp.shape[0] - 1
+        if self.n_segments < 1:
+            raise ValueError(f"SplinePath.segments must be >= 1, got {segments!r}")
+        self._spline = CubicSpline(knots, wp, bc_type="clamped", axis=0)
 
     @property
     def nq(self) -> int:
@@ -62,4 +84,5 @@ class SplinePath:
         return q, dq * gamma_dot, dq * gamma_ddot + ddq * (gamma_dot * gamma_dot)
 
     def waypoint_gammas(self) -> np.ndarray:
-        return np.linspace(0.0, 1.0, self.n_segments + 1)
+        """gamma of the targets: every waypoint, or only the two ends of a sampled trajectory."""
+        return self.knots.copy() if self._targets else np.array([0.0, 1.0])

@@ -90,6 +90,10 @@ class RobotModel:
         Human-readable name.
     tcp_frame
         Frame used for Cartesian path-deviation measures.
+    ready
+        The ready pose where nominal trajectories start [rad], if the description has one.
+    description
+        The :class:`~safestop.robot.description.LoadedDescription` it was built from, if any.
     """
 
     pin_model: pin.Model
@@ -98,6 +102,8 @@ class RobotModel:
     ssls: tuple[SSLSpec, ...]
     name: str = "robot"
     tcp_frame: str = "tcp"
+    ready: np.ndarray | None = None
+    description: object | None = field(default=None, repr=False, compare=False)
     _frame_ids: np.ndarray = field(init=False, repr=False)
     _point_frames: tuple[str, ...] = field(init=False, repr=False)
     _ssl_index: np.ndarray = field(init=False, repr=False)

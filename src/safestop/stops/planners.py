@@ -88,6 +88,13 @@ class SmoothTimeOptimalPlanner(TimeOptimalPlanner):
     name = "time_optimal_smooth"
     smooth = True
 
+    def __init__(self, pd: PathDynamics, constraints: ConstraintSet) -> None:
+        if pd.robot.limits.tau_dot_max is None:
+            # Without the limit the variant would silently be approach (3).
+            raise ValueError(f"approach time_optimal_smooth (3s) needs torque-rate limits; robot {pd.robot.name!r} "
+                             "has none (set limits.torque_rate in its description)")
+        super().__init__(pd, constraints)
+
 
 APPROACHES = {"path_consistent": PathConsistentPlanner, "quintic": QuinticPlanner,
               "time_optimal": TimeOptimalPlanner, "time_optimal_smooth": SmoothTimeOptimalPlanner}

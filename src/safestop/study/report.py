@@ -85,14 +85,35 @@ class _Quantity:
     decimals: int
 
 
-_QUANTITIES: tuple[_Quantity, ...] = (
-    _Quantity("t_s", "rms_t_s", "t_s [ms]", "t_s_ms", 1e3, 0),
-    *(_Quantity(f"r_sz_{i}", f"rms_r_sz_{i}", f"r_SZ,{i} [m]", f"r_sz_{i}_m", 1.0, 2) for i in range(1, 5)),
-    _Quantity("t_time", "t_time", "T-TIME [s]", "t_time_s", 1.0, 2),
-    _Quantity("r_stops", "r_stops", "R-STOPS", "r_stops", 1.0, 1),
-)
+def _quantities(n_ssl: int = 4) -> tuple[_Quantity, ...]:
+    """The Table 1 quantities of a robot with ``n_ssl`` SSLs (the paper's Panda: 4)."""
+    return (
+        _Quantity("t_s", "rms_t_s", "t_s [ms]", "t_s_ms", 1e3, 0),
+        *(_Quantity(f"r_sz_{i}", f"rms_r_sz_{i}", f"r_SZ,{i} [m]", f"r_sz_{i}_m", 1.0, 2) for i in range(1, n_ssl + 1)),
+        _Quantity("t_time", "t_time", "T-TIME [s]", "t_time_s", 1.0, 2),
+        _Quantity("r_stops", "r_stops", "R-STOPS", "r_stops", 1.0, 1),
+    )
+
+
+_QUANTITIES: tuple[_Quantity, ...] = _quantities(4)
 
 _TABLE1_COLUMNS = ("approach", "constraints", "completed", *(q.column for q in _QUANTITIES))
+
+
+def n_ssl_of(df: pd.DataFrame) -> int:
+    """The number of robot SSLs of a study frame: its ``rms_r_sz_<k>`` columns (4 if none)."""
+    ks = [int(c[len("rms_r_sz_"):]) for c in df.columns
+          if c.startswith("rms_r_sz_") and c[len("rms_r_sz_"):].isdigit()]
+    return max(ks) if ks else 4
+
+
+def _table1_columns(n_ssl: int) -> tuple[str, ...]:
+    return ("approach", "constraints", "completed", *(q.column for q in _quantities(n_ssl)))
+
+
+def _paper_cell(approach: str, key: str) -> tuple[float, float]:
+    """The paper's (mean, std) of a quantity; NaN for an SSL its four-SSL Panda does not have."""
+    return PAPER_TABLE1[approach].get(key, (math.nan, math.nan))
 
 #: The readings of the paper's "root mean square values ... of each of the 100 simulations"
 #: (docs/fidelity.md): definition -> suffix of the RMS columns of a run's summary, and what it means.
@@ -103,12 +124,12 @@ RMS_DEFINITIONS: dict[str, tuple[str, str]] = {
 }
 
 
-def _rms_columns(rms: str) -> dict[str, str]:
+def _rms_columns(rms: str, quantities: tuple[_Quantity, ...] = _QUANTITIES) -> dict[str, str]:
     """Study column of each RMS quantity under one definition (``monitored``: today's columns)."""
     if rms not in RMS_DEFINITIONS:
         raise ValueError(f"rms must be one of {', '.join(map(repr, RMS_DEFINITIONS))}, got {rms!r}")
     suffix = RMS_DEFINITIONS[rms][0]
-    return {q.column: q.column + suffix if q.column.startswith("rms_") else q.column for q in _QUANTITIES}
+    return {q.column: q.column + suffix if q.column.startswith("rms_") else q.column for q in quantities}
 _EXTRAS_COLUMNS = (
     "approach", "constraints", "completed", "seed", "worst_path_deviation_joint", "worst_path_deviation_tcp",
     "min_clearance_moving", "contacts_moving", "worst_torque_ratio", "median_solve_us", "infeasible_cycles",
@@ -274,15 +295,17 @@ def table1(df: pd.DataFrame, constraints: str, solver: str | None = None, rms: s
         solvers without ``solver``, or repeats a (solver, approach, seed).
     """
     what = "table1"
-    columns = _rms_columns(rms)
-    required = tuple(columns.get(c, c) for c in _TABLE1_COLUMNS)
+    n_ssl = n_ssl_of(df)
+    quantities = _quantities(n_ssl)
+    columns = _rms_columns(rms, quantities)
+    required = tuple(columns.get(c, c) for c in _table1_columns(n_ssl))
     sub = _select(_validated(df, required, what), constraints, solver, what)
     rows = {}
     for approach in approach_order(sub["approach"].unique()):
         runs = sub[sub["approach"] == approach]
         done = runs["completed"].to_numpy(bool)
         row: dict[tuple[str, str], float] = {}
-        for q in _QUANTITIES:
+        for q in quantities:
             values = runs[columns[q.column]].to_numpy(float) * q.scale
             if q.key == "t_time":
                 values = values[done]
@@ -296,11 +319,11 @@ def table1(df: pd.DataFrame, constraints: str, solver: str | None = None, rms: s
     out = pd.DataFrame.from_dict(rows, orient="index")
     out.columns = pd.MultiIndex.from_tuples(out.columns, names=["quantity", "stat"])
     out.index.name = "approach"
-    for q in _QUANTITIES:
+    for q in quantities:
         out[(q.label, "n")] = out[(q.label, "n")].astype(int)
     out["simulations"] = out["simulations"].astype(int)
     out["not completed"] = out["not completed"].astype(int)
-    out.attrs.update(constraints=constraints, solver=solver, rms=rms)
+    out.attrs.update(constraints=constraints, solver=solver, rms=rms, n_ssl=n_ssl)
     return out
 
 
@@ -344,12 +367,13 @@ def table1_markdown(df: pd.DataFrame, constraints: str, solver: str) -> str:
                f"its monitored cycles. T-TIME is over completed simulations only "
                f"({not_done} not completed, see the last column). "
                f"Paper rows: Scalera et al. 2022, Table 1, {PAPER_SIMULATIONS} simulations, torque limits only.")
-    header = ["Approach", *(q.label for q in _QUANTITIES), "not completed"]
+    quantities = _quantities(tab.attrs.get("n_ssl", 4))
+    header = ["Approach", *(q.label for q in quantities), "not completed"]
     lines = [caption, "", "| " + " | ".join(header) + " |",
              "|" + "|".join([":---"] + ["---:"] * (len(header) - 1)) + "|"]
     for approach, row in tab.iterrows():
         cells = [f"ours {approach_label(str(approach))}"]
-        for q in _QUANTITIES:
+        for q in quantities:
             cell = _pm(row[(q.label, "mean")], row[(q.label, "std")], q.decimals)
             n = int(row[(q.label, "n")])
             if n < int(row["simulations"].iloc[0]) and math.isfinite(row[(q.label, "mean")]):
@@ -357,9 +381,9 @@ def table1_markdown(df: pd.DataFrame, constraints: str, solver: str) -> str:
             cells.append(cell)
         cells.append(str(int(row["not completed"].iloc[0])))
         lines.append("| " + " | ".join(cells) + " |")
-    for approach, values in PAPER_TABLE1.items():
+    for approach in PAPER_TABLE1:
         cells = [f"paper {PAPER_LABELS[approach]}"]
-        cells += [_pm(*values[q.key], q.decimals) for q in _QUANTITIES]
+        cells += [_pm(*_paper_cell(approach, q.key), q.decimals) for q in quantities]
         cells.append("–")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -367,21 +391,22 @@ def table1_markdown(df: pd.DataFrame, constraints: str, solver: str) -> str:
 
 def _table1_csv_frame(tab: pd.DataFrame, constraints: str, solver: str) -> pd.DataFrame:
     records = []
+    quantities = _quantities(tab.attrs.get("n_ssl", 4))
     for approach, row in tab.iterrows():
         rec: dict[str, object] = {"source": "ours", "approach": approach, "label": approach_label(str(approach)),
                                   "constraints": constraints, "solver": solver,
                                   "simulations": int(row["simulations"].iloc[0]),
                                   "not_completed": int(row["not completed"].iloc[0])}
-        for q in _QUANTITIES:
+        for q in quantities:
             for stat in ("mean", "std", "n"):
                 rec[f"{q.csv}_{stat}"] = row[(q.label, stat)]
         records.append(rec)
-    for approach, values in PAPER_TABLE1.items():
+    for approach in PAPER_TABLE1:
         # The paper's rows come from its own solver and torque limits only, whatever this table's set.
         rec = {"source": "paper", "approach": approach, "label": f"paper {PAPER_LABELS[approach]}",
                "constraints": "paper", "solver": "", "simulations": PAPER_SIMULATIONS, "not_completed": math.nan}
-        for q in _QUANTITIES:
-            rec[f"{q.csv}_mean"], rec[f"{q.csv}_std"] = values[q.key]
+        for q in quantities:
+            rec[f"{q.csv}_mean"], rec[f"{q.csv}_std"] = _paper_cell(approach, q.key)
             rec[f"{q.csv}_n"] = PAPER_SIMULATIONS
         records.append(rec)
     return pd.DataFrame.from_records(records)
@@ -696,8 +721,8 @@ def _layout(approaches: Sequence[str], paper: bool, group_width: float = 0.84) -
 
 
 def _mean_radius(runs: pd.DataFrame) -> np.ndarray:
-    """Per run, the mean of the four SSLs' RMS radii; an SSL without data is skipped, not the run."""
-    r = runs[[f"rms_r_sz_{i}" for i in range(1, 5)]].to_numpy(float)
+    """Per run, the mean of the SSLs' RMS radii; an SSL without data is skipped, not the run."""
+    r = runs[[f"rms_r_sz_{i}" for i in range(1, n_ssl_of(runs) + 1)]].to_numpy(float)
     ok = np.isfinite(r)
     counts = ok.sum(axis=1)
     mean = np.where(ok, r, 0.0).sum(axis=1) / np.maximum(counts, 1)
@@ -750,7 +775,7 @@ def plot_fig3(df: pd.DataFrame, path: str | Path, constraints: str, solver: str 
         As :func:`table1`.
     """
     what = "plot_fig3"
-    sub = _select(_validated(df, _TABLE1_COLUMNS, what), constraints, solver, what)
+    sub = _select(_validated(df, _table1_columns(n_ssl_of(df)), what), constraints, solver, what)
     approaches = approach_order(sub["approach"].unique())
     colors = _colors(approaches)
     groups = {a: sub[sub["approach"] == a] for a in approaches}
@@ -827,26 +852,27 @@ def plot_fig3_per_ssl(df: pd.DataFrame, path: str | Path, constraints: str, solv
         As :func:`table1`.
     """
     what = "plot_fig3_per_ssl"
-    sub = _select(_validated(df, _TABLE1_COLUMNS, what), constraints, solver, what)
+    n_ssl = n_ssl_of(df)
+    sub = _select(_validated(df, _table1_columns(n_ssl), what), constraints, solver, what)
     approaches = approach_order(sub["approach"].unique())
     colors = _colors(approaches)
     used_solver = solver or (str(sub["solver"].iloc[0]) if "solver" in sub.columns else "")
-    paper = show_paper and any(a in PAPER_TABLE1 for a in approaches)
+    paper = show_paper and any(a in PAPER_TABLE1 for a in approaches) and n_ssl == 4
     boxes, marks, width = _layout(approaches, paper)
     with _style():
         fig = _new_figure(4.6, 2.6)
         ax = fig.subplots()
-        for i in range(1, 5):
+        for i in range(1, n_ssl + 1):
             data = [_values(sub[sub["approach"] == a], f"rms_r_sz_{i}") for a in approaches]
             _boxes(ax, data, [i + boxes[a] for a in approaches], [colors[a] for a in approaches], width=width, seed=i)
             if paper:
                 for a in approaches:
                     if a in PAPER_TABLE1:
                         _paper_marker(ax, i + marks[a], *PAPER_TABLE1[a][f"r_sz_{i}"])
-        for i in range(1, 4):
+        for i in range(1, n_ssl):
             ax.axvline(i + 0.5, color="0.85", lw=0.5, zorder=0)  # separate the SSL groups
-        ax.set_xticks(range(1, 5), [f"SSL {i}" for i in range(1, 5)])
-        ax.set_xlim(0.5, 4.5)
+        ax.set_xticks(range(1, n_ssl + 1), [f"SSL {i}" for i in range(1, n_ssl + 1)])
+        ax.set_xlim(0.5, n_ssl + 0.5)
         ax.tick_params(axis="x", length=0)
         ax.set_ylabel(r"RMS $r_{SZ,i}$ [m]")
         ax.grid(axis="y", lw=0.4, alpha=0.45)
