@@ -63,7 +63,7 @@ def main() -> None:
     args = ap.parse_args()
     worlds = {n: _world(n, args.seeds) for n in args.robots}
     times: dict[tuple[str, str], list[np.ndarray]] = {}
-    for name, (cfg, robot, pds) in worlds.items():  # compile and warm every kernel first
+    for cfg, robot, pds in worlds.values():  # compile and warm every kernel first
         for approach in args.approaches:
             _checks(cfg, robot, pds[0], approach, 200)
     for _ in range(args.rounds):

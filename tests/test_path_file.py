@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import safestop
 from safestop.cli import main
@@ -127,3 +129,19 @@ def test_safestop_run_takes_a_robot_and_a_path_file(tmp_path, capsys):
     with pytest.raises(SystemExit, match="needs torque-rate limits"):
         main(["run", "--robot", "ur5", "--approach", "3s", "--path", str(csv), "--ideal-tracking",
               "--out", str(tmp_path / "r3s")])
+
+
+_CELLS = st.one_of(st.floats(-4, 4).map(repr), st.sampled_from(["nan", "inf", "", "x", "1e999", "-0"]))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=st.lists(st.lists(_CELLS, min_size=5, max_size=8), min_size=1, max_size=6), timed=st.booleans())
+def test_any_csv_is_loaded_or_refused_with_a_path_file_error(tmp_path, ur5, rows, timed):
+    header = (["t"] if timed else []) + [f"q{i}" for i in range(1, 7)]
+    try:
+        lp = load_path(_csv(tmp_path, rows, header), ur5)
+    except PathFileError as exc:
+        assert "path file" in str(exc) and "\n" not in str(exc)
+    else:  # what loads is a path within the limits
+        q = lp.path.q(np.linspace(0.0, 1.0, 101))
+        assert np.all(q >= ur5.limits.q_min - 1e-9) and np.all(q <= ur5.limits.q_max + 1e-9)

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from safestop.cli import main
 from safestop.config import ConfigError, parse_config
@@ -155,3 +157,19 @@ def test_fit_ssl_writes_a_description_that_loads_with_the_fitted_radii(tmp_path,
     assert "0.5000" in report and "exact (rigid)" in report
     robot = load(out)
     np.testing.assert_allclose(robot.ssl_radii, [0.0880, 0.0801], atol=1e-4)
+
+
+_VALUES = st.one_of(st.none(), st.booleans(), st.floats(allow_nan=True), st.integers(-3, 3),
+                    st.text(max_size=8), st.lists(st.floats(-4, 4), max_size=8))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["name", "urdf", "joints", "tcp", "ready", "base", "limits", "friction", "ssls",
+                            "locked", "model", "extra"]), value=_VALUES)
+def test_any_broken_field_is_a_description_error_never_a_crash(tmp_path, key, value):
+    d = ur5_dict()
+    d[key] = value
+    try:
+        load(write(tmp_path, d))
+    except DescriptionError as exc:
+        assert "\n" not in str(exc) and "robot description" in str(exc)
