@@ -304,3 +304,41 @@ def test_dragging_the_view_orbits_the_camera_without_changing_the_time(page):
     after = _canvas_pixels(page)
     assert page.evaluate("safestopReplay.index") == 30
     assert (np.abs(after - before).sum(axis=2) > 30).mean() > 0.01
+
+
+def test_another_robot_is_drawn_with_its_own_joints_and_ssls(tmp_path):
+    """The UR5 (6 joints): counts come from the model, the drawing from its kinematics."""
+    cfg = tmp_path / "ur5.yaml"
+    cfg.write_text(yaml.safe_dump(short_config(1.0)))
+    out = tmp_path / "ur5"
+    assert main(["run", "--robot", "ur5", "--seed", "1", "--config", str(cfg), "--out", str(out), "--replay"]) == 0
+    run = load_run(out)
+    scene = build_scene(run)
+    ur5 = make_robot(run.config)
+    assert scene["robot"]["n_joints"] == ur5.nq == 6 and len(scene["robot"]["ssl_radii"]) == ur5.n_ssl
+    s = scene["samples"]
+    q = np.array(s["q"]).reshape(s["n"], ur5.nq)
+    pts = np.array(s["points"]).reshape(s["n"], -1, 3)
+    np.testing.assert_allclose(pts[-1], frame_points(ur5, ur5.create_data(), q[-1]), atol=2e-4)
+
+
+def test_a_run_on_a_path_file_draws_that_path(tmp_path):
+    from safestop.factory import make_generator
+
+    cfg_data = short_config(1.0)
+    panda = make_robot(parse_config(cfg_data))
+    path = make_generator(parse_config(cfg_data), panda).sample(2).path
+    waypoints = path.q(path.waypoint_gammas())
+    csv = tmp_path / "waypoints.csv"
+    np.savetxt(csv, waypoints, delimiter=",", fmt="%.9f")
+    cfg = tmp_path / "short.yaml"
+    cfg.write_text(yaml.safe_dump(cfg_data))
+    out = tmp_path / "pf"
+    assert main(["run", "--path", str(csv), "--config", str(cfg), "--out", str(out)]) == 0
+    scene = build_scene(load_run(out))
+    data = panda.create_data()
+    tcp = np.array([frame_points(panda, data, qi)[panda.tcp_point_index] for qi in path.q(np.linspace(0, 1, 400))])
+    np.testing.assert_allclose(np.array(scene["tcp_path"]).reshape(-1, 3), tcp, atol=2e-4)
+    csv.unlink()
+    with pytest.raises(ReplayError, match="not there any more"):
+        build_scene(load_run(out))

@@ -221,6 +221,30 @@ def _state_names(codes: np.ndarray) -> list[str]:
     return out
 
 
+def _nominal_path(run: RunRecord, robot, make_generator):
+    """The run's nominal path and what it is: a path file's, or the seeded random trajectory."""
+    file = run.summary.get("path_file") or ""
+    if file:
+        from safestop.paths.path_file import PathFileError, load_path
+
+        # A relative name is where the run was made, or beside the run.
+        tried = [Path(file), run.source.parent / file, run.source.parent.parent / file]
+        found = next((f for f in tried if f.is_file()), None)
+        if found is None:
+            raise ReplayError(f"run: the run followed the path file {file}, which is not there any more "
+                              f"(looked in the working folder and beside {run.source.parent})")
+        try:
+            loaded = load_path(found, robot, kind=run.summary.get("path_kind", "auto"),
+                               segment_time=run.summary.get("segment_time", 2.0), check=False)
+        except PathFileError as exc:
+            raise ReplayError(f"run: its path file {found}: {exc}") from None
+        return loaded.path, f"the path file {file}"
+    seed = run.summary.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ReplayError(f"run: the summary {run.source.with_suffix('.json').name} has no seed (got {seed!r})")
+    return make_generator(run.config, robot).sample(seed).path, f"trajectory seed {seed}"
+
+
 def build_scene(run: RunRecord, *, rate: float = DEFAULT_RATE, path_points: int = 400) -> dict:
     """The replay's data: everything the page draws, sampled at ``rate`` Hz.
 
@@ -265,10 +289,7 @@ def build_scene(run: RunRecord, *, rate: float = DEFAULT_RATE, path_points: int 
     t = t_all[idx]
     q = q_all[idx]
 
-    seed = run.summary.get("seed")
-    if not isinstance(seed, int) or seed < 0:
-        raise ReplayError(f"run: the summary {run.source.with_suffix('.json').name} has no seed (got {seed!r})")
-    path = make_generator(cfg, robot).sample(seed).path
+    path, task = _nominal_path(run, robot, make_generator)
     # The reference follows the path while moving: the run's own trajectory, or another one.
     on_path = idx[state_all[idx] == State.MOVING.value]
     if "gamma" in c and {f"q_ref_{i + 1}" for i in range(robot.nq)} <= c.keys() and on_path.size:
@@ -279,9 +300,9 @@ def build_scene(run: RunRecord, *, rate: float = DEFAULT_RATE, path_points: int 
     else:
         follows = True
     if not follows or not np.allclose(path.q(0.0), q_all[0], atol=1e-9):
-        raise ReplayError(f"run: {run.source.name} does not follow trajectory seed {seed} of the "
-                          f"{run.config_source} starts: it was made with another configuration "
-                          "(pass it with --config)")
+        raise ReplayError(f"run: {run.source.name} does not follow {task} with the robot of the "
+                          f"{run.config_source}: it was made with another configuration or path "
+                          "(pass its configuration with --config)")
 
     data = robot.create_data()
     points = np.stack([frame_points(robot, data, qi) for qi in q])  # (T, n_points, 3)
