@@ -36,7 +36,7 @@ from safestop.simulation import SimulationOptions, simulate
 from safestop.stops import ExactSolver, constraint_set, make_planner
 from safestop.supervisor import HumanObservation, State, Supervisor
 from safestop.supervisor.reasons import reason_key
-from safestop.supervisor.supervisor import STATE_CODES
+from safestop.supervisor.supervisor import STATE_CODES, SupervisorSettings
 
 WALK = WalkingMotion()
 #: A moment the robot is moving and the person is not yet close (the first pass is at 1 s).
@@ -137,9 +137,10 @@ def test_latency_below_the_limit_is_accepted(panda, sample, path_dynamics):
 
 @pytest.fixture()
 def make_supervisor(panda, path_dynamics):
+    # The paper's supervisor: these tests pin down its handling of solver faults (t_max fallback).
     def make(solver, approach="path_consistent"):
         cs = constraint_set("paper", panda)
-        return Supervisor(path_dynamics, make_planner(approach, path_dynamics, cs), solver)
+        return Supervisor(path_dynamics, make_planner(approach, path_dynamics, cs), solver, SupervisorSettings.paper())
     return make
 
 

@@ -10,7 +10,9 @@ from hypothesis import strategies as st
 from safestop.human import WalkingMotion
 from safestop.simulation import SimulationOptions, simulate
 from safestop.stops import ExactSolver, constraint_set
-from safestop.supervisor.supervisor import STATE_CODES, State
+from safestop.supervisor.supervisor import STATE_CODES, State, SupervisorSettings
+
+PAPER = SupervisorSettings.paper()
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +20,7 @@ def runs(panda, sample, path_dynamics):
     out = {}
     for approach in ("path_consistent", "quintic"):
         out[approach] = simulate(panda, sample.path, constraint_set("paper", panda), approach, ExactSolver(),
-                                 pd=path_dynamics, options=SimulationOptions(time_cap=40.0))
+                                 settings=PAPER, pd=path_dynamics, options=SimulationOptions(time_cap=40.0))
     return out
 
 
@@ -65,7 +67,7 @@ def test_quintic_stops_end_where_they_started(runs):
 def test_nominal_run_without_a_person_never_saturates(panda, sample, path_dynamics):
     far = WalkingMotion(x_path=6.0)
     res = simulate(panda, sample.path, constraint_set("paper", panda), "path_consistent", ExactSolver(),
-                   human=far, pd=path_dynamics, options=SimulationOptions(time_cap=12.0))
+                   human=far, settings=PAPER, pd=path_dynamics, options=SimulationOptions(time_cap=12.0))
     s = res.summary
     assert s["completed"] and s["t_time"] == pytest.approx(10.0, abs=1e-9)
     assert s["r_stops"] == 0 and s["saturated_cycles"] == 0
@@ -79,6 +81,7 @@ def test_same_seed_gives_the_same_run_bit_for_bit(panda, sample, path_dynamics):
                  pd=path_dynamics, options=opts)
     b = simulate(panda, sample.path, constraint_set("paper", panda), "quintic", ExactSolver(),
                  pd=path_dynamics, options=opts)
+    assert a.summary["verified_stops_refined"] >= 1  # the library's supervisor, verified stops on
     for key in ("q", "qd", "tau", "t_s", "r_sz", "state"):
         np.testing.assert_array_equal(a.series[key], b.series[key])
 

@@ -73,11 +73,11 @@ def test_a_supervisor_that_raises_is_a_violation(monkeypatch):
     calls = {"n": 0}
     update = soak_runner.Supervisor.update
 
-    def flaky(self, t, human, q=None):
+    def flaky(self, t, human, q=None, qd=None):
         calls["n"] += 1
         if calls["n"] == 500:
             raise RuntimeError("injected")
-        return update(self, t, human, q)
+        return update(self, t, human, q, qd)
 
     monkeypatch.setattr(soak_runner.Supervisor, "update", flaky)
     res = Soak(parse_config(short_tasks()), sample_every=1.0).run(1.0 / 3600.0)

@@ -22,8 +22,9 @@ def _near_person(t):
 @pytest.fixture()
 def supervisor(panda, path_dynamics):
     cs = constraint_set("paper", panda)
+    # The paper's supervisor (no monitors, starts on the nominal law): its state machine.
     return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
-                      SupervisorSettings())
+                      SupervisorSettings.paper())
 
 
 def _run(sup, human, t0, t1, dt=1e-3):
@@ -90,7 +91,7 @@ def test_bad_human_data_stops_the_robot_and_records_why(supervisor, fault, reaso
 def test_stale_threshold_is_configurable(panda, path_dynamics):
     cs = constraint_set("paper", panda)
     sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
-                     SupervisorSettings(max_data_age=0.1), t0=0.5)
+                     SupervisorSettings.paper(max_data_age=0.1), t0=0.5)
     outs = _run(sup, lambda t: _far_person(t - 0.05), 0.5, 0.6)
     assert all(o.diagnostics.state is State.MOVING for o in outs)
 
@@ -98,7 +99,8 @@ def test_stale_threshold_is_configurable(panda, path_dynamics):
 def test_no_feasible_stop_time_uses_the_upper_bound_and_flags_the_cycle(panda, path_dynamics):
     # Torque limits below gravity: no stop time is feasible anywhere.
     cs = constraint_set("paper", panda, tau_scale=0.01)
-    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(), t0=0.5)
+    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                     SupervisorSettings.paper(), t0=0.5)
     out = sup.update(0.5, _far_person(0.5))
     assert out.diagnostics.solver_flagged and out.diagnostics.t_s == 2.0
     assert sup.n_flagged == 1
@@ -111,7 +113,7 @@ def test_accepted_old_data_widens_the_human_distance_by_how_far_the_person_can_w
 
     def make():
         return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
-                          SupervisorSettings(), t0=0.5)
+                          SupervisorSettings.paper(), t0=0.5)
 
     fresh = make().update(0.5, _far_person(0.5)).diagnostics
     old = make().update(0.5, _far_person(0.5 - 0.015)).diagnostics
@@ -126,7 +128,7 @@ def test_a_supervisor_started_stopped_moves_only_once_a_check_passes(panda, path
 
     def make():
         return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
-                          SupervisorSettings(), start_stopped=True)
+                          SupervisorSettings.paper(), start_stopped=True)
 
     near = _run(make(), _near_person, 0.0, 0.3)
     assert all(o.diagnostics.state is State.STOPPED for o in near)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from safestop.stops import ExactSolver, constraint_set, make_planner
-from safestop.supervisor import HumanObservation, State, Supervisor
+from safestop.supervisor import HumanObservation, State, Supervisor, SupervisorSettings
 
 MOVING = (State.MOVING, State.RESUMING)
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -31,8 +31,12 @@ def _human(draw_a, draw_b, radius, stamp):
 def make_supervisor(panda, path_dynamics):
     cs = constraint_set("paper", panda)
 
-    def make():
-        return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(), t0=0.3)
+    def make(library: bool = False):
+        # The paper's supervisor by default (it starts on the nominal law); the library's safe one
+        # (monitors, fallback chain, verified stops, start at rest) on request.
+        settings = SupervisorSettings() if library else SupervisorSettings.paper()
+        return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(), settings,
+                          t0=0.3)
 
     return make
 
@@ -49,7 +53,7 @@ def _is_bad(h, t_ok):
                 and math.isfinite(stamp) and np.all(r >= 0) and 0 <= t_ok - stamp <= 0.02)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     steps=st.lists(
         st.tuples(
@@ -61,8 +65,9 @@ def _is_bad(h, t_ok):
         min_size=1, max_size=12,
     )
 )
-def test_update_never_raises_returns_finite_commands_and_stops_on_bad_data(make_supervisor, steps):
-    sup = make_supervisor()
+@pytest.mark.parametrize("library", [False, True], ids=["paper", "library"])
+def test_update_never_raises_returns_finite_commands_and_stops_on_bad_data(make_supervisor, library, steps):
+    sup = make_supervisor(library)
     t = 0.3 - 1e-3
     for dt, a, b, r, stamp_off, q in steps:
         t_call = t + dt if math.isfinite(dt) else dt

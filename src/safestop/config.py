@@ -268,6 +268,21 @@ class SupervisorConfig(_Strict):
     resume_hysteresis: float = Field(0.0, ge=0)
     # The resume check must pass on every cycle for this long before the robot resumes [s] (0: off).
     resume_dwell: float = Field(0.0, ge=0)
+    # The paper's behaviour, set explicitly (the library's Supervisor defaults are the safe ones:
+    # docs/defaults.md, "Supervisor"): start on the nominal law, the t_max stop when no t_s passes,
+    # no dense refinement of the executed stops, no monitors.
+    start_stopped: bool = False
+    fallback: Literal["t_max", "braking"] = "t_max"
+    verified_stops: bool = False
+    tracking_monitor: bool = False
+    tracking_limit: float = Field(0.02, gt=0)
+    rest_monitor: bool = False
+    rest_speed_limit: float = Field(0.5, gt=0)
+    human_speed_monitor: bool = False
+    human_speed_max: float = Field(3.2, gt=0)
+    human_speed_window: float = Field(0.1, gt=0, le=10.0)
+    human_speed_memory: float = Field(10.0, ge=0)
+    human_noise_factor: float = Field(3.0, ge=0)
 
     @model_validator(mode="after")
     def _reaction_multiple(self):
@@ -276,6 +291,14 @@ class SupervisorConfig(_Strict):
             raise _FieldError(
                 f"reaction_time ({self.reaction_time}) must be a whole number of periods ({self.period})",
                 at=("reaction_time",), also=(("period",),), value=self.reaction_time)
+        return self
+
+    @model_validator(mode="after")
+    def _speed_bound(self):
+        if self.human_speed_max < self.human_speed:
+            raise _FieldError(f"human_speed_max ({self.human_speed_max}) must be at least human_speed "
+                              f"({self.human_speed})", at=("human_speed_max",), also=(("human_speed",),),
+                              value=self.human_speed_max)
         return self
 
 

@@ -46,7 +46,22 @@ def make_supervisor_settings(cfg: Config, duration: float | None = None) -> Supe
     sep = SeparationParameters(s.reaction_time, s.human_speed, s.xi)
     t_n = cfg.trajectory.duration if duration is None else duration
     return SupervisorSettings(s.period, sep, 1.0 / t_n, s.resume_blend, s.max_data_age,
-                              s.resume_hysteresis, resume_dwell=s.resume_dwell)
+                              s.resume_hysteresis, resume_dwell=s.resume_dwell, start_stopped=s.start_stopped,
+                              fallback=s.fallback, verified_stops=s.verified_stops,
+                              tracking_limit=s.tracking_limit if s.tracking_monitor else None,
+                              rest_speed_limit=s.rest_speed_limit if s.rest_monitor else None,
+                              human_speed_max=s.human_speed_max if s.human_speed_monitor else None,
+                              human_speed_window=s.human_speed_window, human_speed_memory=s.human_speed_memory,
+                              human_noise_factor=s.human_noise_factor)
+
+
+def library_supervisor(cfg: Config) -> Config:
+    """``cfg`` with the library's safe supervisor (every monitor, the fallback chain, verified
+    stops, start at rest) instead of the paper's behaviour of the study configuration."""
+    s = cfg.supervisor.model_copy(update=dict(
+        start_stopped=True, fallback="braking", verified_stops=True, tracking_monitor=True, rest_monitor=True,
+        human_speed_monitor=True))
+    return cfg.model_copy(update={"supervisor": s})
 
 
 def make_constraints(cfg: Config, robot: RobotModel, name: str) -> ConstraintSet:

@@ -7,6 +7,8 @@ Each module is one kind of fault:
 - :mod:`~safestop.faults.delay`: late human data (stale, or a latency below the limit);
 - :mod:`~safestop.faults.jump`: tracking lost and re-found closer to the robot;
 - :mod:`~safestop.faults.fast_person`: a person faster than the assumed v_h;
+- :mod:`~safestop.faults.noise`: noisy human tracking;
+- :mod:`~safestop.faults.offset`: measured joint positions off the command (a tracking offset);
 - :mod:`~safestop.faults.drives`: drives that deliver less torque than planned with;
 - :mod:`~safestop.faults.solver`: a stop-time solver that raises or returns garbage;
 
@@ -24,9 +26,11 @@ from safestop.faults.drives import DriveLimit
 from safestop.faults.dropout import Dropout
 from safestop.faults.fast_person import faster_walk
 from safestop.faults.jump import TrackJump
+from safestop.faults.noise import TrackingNoise
+from safestop.faults.offset import MeasurementOffset
 from safestop.faults.schedule import Windows, always, pass_times, pass_windows
 from safestop.faults.solver import FaultySolver, InjectedSolverError
 
 __all__ = ["FAULT_NAMES", "FAULTS", "Delayed", "DriveLimit", "Dropout", "Fault", "FaultySolver", "Injection",
-           "InjectedSolverError", "NonFinite", "TrackJump", "Windows", "World", "always", "faster_walk",
-           "get_fault", "pass_times", "pass_windows"]
+           "InjectedSolverError", "MeasurementOffset", "NonFinite", "TrackJump", "TrackingNoise", "Windows", "World",
+           "always", "faster_walk", "get_fault", "pass_times", "pass_windows"]

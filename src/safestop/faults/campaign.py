@@ -28,12 +28,17 @@ from safestop.supervisor.supervisor import STATE_CODES, State
 HELD_MOVING_SPEED = 0.1
 _HELD = (STATE_CODES[State.STOPPED], STATE_CODES[State.DONE])
 
+#: Which supervisor a campaign runs (CampaignSettings.supervisor).
+SUPERVISORS = ("study", "library")
+
 #: Summary metrics kept in a campaign row.
 METRICS = (
     "completed", "t_time", "r_stops", "stops_fail_safe", "fail_safe_cycles", "solver_faults", "contacts_moving",
     "min_clearance_moving", "saturated_cycles", "saturations", "max_tracking_error", "infeasible_cycles",
     "verified_stops", "worst_torque_ratio", "worst_path_deviation_joint", "worst_path_deviation_tcp",
-    "worst_start_jump", "rms_t_s", "cycles",
+    "worst_start_jump", "rms_t_s", "cycles", "max_rest_speed", "tracking_faults", "rest_faults", "speed_stops",
+    "speed_checks", "fallback_stops", "fallback_worst_ratio", "verified_stops_refined", "verify_added_ms",
+    "latched_fault",
 )
 
 
@@ -47,10 +52,19 @@ class CampaignSettings:
         Constraint set the supervisor plans with (``paper`` or ``franka``).
     time_cap
         Simulated-time cap per run [s] (the nominal task lasts 10 s).
+    supervisor
+        ``"study"``: the supervisor of the configuration as given (the paper's behaviour in
+        the study configuration); ``"library"``: the library's safe supervisor (monitors,
+        fallback chain, verified stops, start at rest; :func:`safestop.factory.library_supervisor`).
     """
 
     constraints: str = "paper"
     time_cap: float = 60.0
+    supervisor: str = "study"
+
+    def __post_init__(self) -> None:
+        if self.supervisor not in SUPERVISORS:
+            raise ValueError(f"CampaignSettings.supervisor must be one of {SUPERVISORS}, got {self.supervisor!r}")
 
 
 @dataclass(frozen=True)
@@ -96,7 +110,7 @@ def _trajectory(cfg_json: str, seed: int):
 
 def run_task(cfg_json: str, settings: CampaignSettings, task: CampaignTask) -> dict:
     """Run one simulation of the campaign and return its row."""
-    from safestop.factory import make_options, make_solver_from, make_supervisor_settings
+    from safestop.factory import library_supervisor, make_options, make_solver_from, make_supervisor_settings
     from safestop.simulation.run import simulate
     from safestop.stops.constraints import constraint_set
 
@@ -104,6 +118,7 @@ def run_task(cfg_json: str, settings: CampaignSettings, task: CampaignTask) -> d
     fault = get_fault(task.fault)
     inj = fault.inject(w)
     sample, pd = _trajectory(cfg_json, task.seed)
+    sup_cfg = w.cfg if settings.supervisor == "study" else library_supervisor(w.cfg)
     constraints = constraint_set(settings.constraints, w.robot, n_instants=w.cfg.stop.n_instants,
                                  tau_scale=inj.tau_scale)
     solver = make_solver_from(w.cfg)
@@ -117,11 +132,13 @@ def run_task(cfg_json: str, settings: CampaignSettings, task: CampaignTask) -> d
     if inj.mass_scale != 1.0:
         opts.plant_robot = _plant(cfg_json, inj.mass_scale)
     opts.drive_limit = inj.drive_limit
+    opts.measurement_filter = inj.measurement_filter
     res = simulate(w.robot, sample.path, constraints, task.approach, solver,
                    human=inj.human if inj.human is not None else w.human,
-                   settings=make_supervisor_settings(w.cfg), options=opts, pd=pd, human_filter=inj.human_filter)
+                   settings=make_supervisor_settings(sup_cfg), options=opts, pd=pd, human_filter=inj.human_filter)
     s = res.summary
     row = {"fault": fault.name, "group": fault.group, "label": fault.label, "assumptions": fault.assumptions,
+           "supervisor": settings.supervisor,
            "approach": s["approach"], "constraints": s["constraints"], "solver": s["solver"], "seed": task.seed,
            "injected": int(getattr(inj.counter, "injected", 0)) if inj.counter is not None else 0,
            "drive_scale": inj.drive_scale, "plan_tau_scale": inj.tau_scale}

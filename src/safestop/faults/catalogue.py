@@ -15,6 +15,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from safestop.config import Config
 from safestop.faults.corrupt import NonFinite
 from safestop.faults.delay import Delayed
@@ -22,6 +24,8 @@ from safestop.faults.drives import DriveLimit
 from safestop.faults.dropout import Dropout
 from safestop.faults.fast_person import faster_walk
 from safestop.faults.jump import TrackJump
+from safestop.faults.noise import TrackingNoise
+from safestop.faults.offset import MeasurementOffset
 from safestop.faults.schedule import pass_windows
 from safestop.faults.solver import FaultySolver
 from safestop.human import HumanMotion, WalkingMotion
@@ -36,6 +40,9 @@ VIOLATED = "violated"
 DRIVE_FAULT_ON = 2.0
 #: Solver calls between two injected solver faults.
 SOLVER_FAULT_EVERY = 1500
+#: When the measured joint positions get their offset [s], and how large it is [rad].
+OFFSET_ON = 2.0
+OFFSET = 0.05
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,8 @@ class Injection:
         Scale of the supervisor's torque constraints (it is told the drives are weaker).
     drive_scale
         Fraction of tau_max the drives deliver at the end of the run (for the tables).
+    measurement_filter
+        ``SimulationOptions.measurement_filter`` (what the supervisor measures of q).
     counter
         The injecting object (its ``injected`` attribute counts the faults injected).
     """
@@ -78,6 +87,7 @@ class Injection:
     drive_limit: DriveLimit | None = None
     tau_scale: float = 1.0
     drive_scale: float = 1.0
+    measurement_filter: Callable | None = None
     counter: object | None = field(default=None, repr=False)
 
 
@@ -142,8 +152,16 @@ def _latency(ms: float) -> Callable[[World], Injection]:
     return build
 
 
-def _jump(w: World) -> Injection:
+def _base_xy(w: World) -> tuple[float, float]:
+    """World (x, y) of the robot base: the configured one, else the first joint's placement."""
     base = w.cfg.robot.base_position
+    if base is None:
+        base = w.robot.pin_model.jointPlacements[1].translation
+    return float(base[0]), float(base[1])
+
+
+def _jump(w: World) -> Injection:
+    base = _base_xy(w)
     f = TrackJump(pass_windows(w.human, 0.700), lost=0.200, hold=0.500, shift=0.30, towards=(base[0], base[1]))
     return Injection(human_filter=f, counter=f)
 
@@ -152,6 +170,21 @@ def _fast(v: float) -> Callable[[World], Injection]:
     def build(w: World) -> Injection:
         return Injection(human=faster_walk(w.human, v))
     return build
+
+
+def _noise(sigma: float) -> Callable[[World], Injection]:
+    def build(w: World) -> Injection:
+        f = TrackingNoise(sigma, seed=int(round(sigma * 1000)))
+        return Injection(human_filter=f, counter=f)
+    return build
+
+
+def _offset(w: World) -> Injection:
+    # Joint 1 (the base): the error at the end effector is about the reach times the offset.
+    off = np.zeros(w.robot.nq)
+    off[0] = OFFSET
+    f = MeasurementOffset(off, OFFSET_ON)
+    return Injection(measurement_filter=f, counter=f)
 
 
 def _mass(scale: float) -> Callable[[World], Injection]:
@@ -207,6 +240,10 @@ FAULTS: tuple[Fault, ...] = (
           _jump),
     Fault("person_2.0", "person", "person walks at 2.0 m/s (v_h = 1.6 assumed)", VIOLATED, _fast(2.0)),
     Fault("person_2.5", "person", "person walks at 2.5 m/s (v_h = 1.6 assumed)", VIOLATED, _fast(2.5)),
+    Fault("person_3.0", "person", "person walks at 3.0 m/s (v_h = 1.6 assumed)", VIOLATED, _fast(3.0)),
+    Fault("noise_1cm", "human data", "tracking noise, 1 cm per coordinate, every cycle", HOLD, _noise(0.01)),
+    Fault("noise_3cm", "human data", "tracking noise, 3 cm per coordinate, every cycle", VIOLATED, _noise(0.03)),
+    Fault("tracking_offset", "plant", "measured joint 1 is 0.05 rad off from t = 2 s", VIOLATED, _offset),
     Fault("mass_-20", "plant", "plant link masses -20 %", VIOLATED, _mass(0.8)),
     Fault("mass_-10", "plant", "plant link masses -10 %", VIOLATED, _mass(0.9)),
     Fault("mass_+10", "plant", "plant link masses +10 %", VIOLATED, _mass(1.1)),

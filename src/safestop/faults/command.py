@@ -29,6 +29,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--faults", nargs="+", default=None, metavar="FAULT",
                    help="faults to run (default: all; the baseline always runs; an unknown name lists them)")
     p.add_argument("--time-cap", type=float, default=60.0, help="simulated-time cap per run [s] (default 60)")
+    p.add_argument("--supervisor", default="study", choices=["study", "library"],
+                   help="study: the configuration's supervisor (the paper's behaviour by default); library: the "
+                        "library's safe supervisor, with its monitors, fallback chain and verified stops "
+                        "(default study)")
     p.add_argument("--config", default=None, help="YAML configuration (default: the default configuration)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
@@ -73,7 +77,8 @@ def cmd_faults(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise _fail(f"output folder {out} is not writable: {exc.strerror}") from None
-    settings = CampaignSettings(constraints=args.constraints, time_cap=float(args.time_cap))
+    settings = CampaignSettings(constraints=args.constraints, time_cap=float(args.time_cap),
+                                supervisor=args.supervisor)
     seeds = range(args.first_seed, args.first_seed + args.n)
     tasks = tasks_of(faults, approaches, seeds)
     t0 = time.perf_counter()
@@ -81,7 +86,7 @@ def cmd_faults(args) -> int:
     wall = time.perf_counter() - t0
     command = ("safestop faults " + " ".join(
         [f"--n {args.n}", f"--first-seed {args.first_seed}", "--approaches " + " ".join(args.approaches),
-         f"--constraints {args.constraints}", f"--time-cap {args.time_cap:g}"]
+         f"--constraints {args.constraints}", f"--time-cap {args.time_cap:g}", f"--supervisor {args.supervisor}"]
         + (["--faults " + " ".join(args.faults)] if args.faults else [])
         + ([f"--config {args.config}"] if args.config else [])))
     header = (f"Fault campaign: `{command}`; seeds {seeds.start}-{seeds.stop - 1}, constraint set "
@@ -89,6 +94,7 @@ def cmd_faults(args) -> int:
     paths = write_report(rows, out, header)
     meta = {"command": command, "seeds": [seeds.start, seeds.stop - 1], "approaches": approaches,
             "faults": faults, "constraints": args.constraints, "time_cap": args.time_cap,
+            "supervisor": args.supervisor,
             "simulations": len(rows), "wall_seconds": round(wall, 1)}
     (out / "campaign.json").write_text(json.dumps(meta, indent=2) + "\n")
     print(f"safestop faults: {len(rows)} simulations in {wall:.0f} s; wrote into {out}:")

@@ -37,6 +37,28 @@ from safestop.supervisor.supervisor import (
 MOVING_STATES = (State.MOVING, State.REACTING, State.STOPPING, State.RESUMING)
 _ON_LAW = (State.MOVING, State.RESUMING)
 _HALTING = (State.REACTING, State.STOPPING, State.STOPPED)
+_AT_REST = (State.STOPPED, State.DONE)
+
+
+def _supervisor_counters(sup: Supervisor, robot: RobotModel, constraints: ConstraintSet, path: QuinticPath,
+                         chain, verify: bool) -> dict:
+    """What the monitors, the fallback chain and the verified stops did (summary columns).
+
+    ``fallback_worst_ratio`` is the worst dense ratio (torque or acceleration) over the
+    executed fallback stops, re-checked here at 0.1 ms (0 without fallbacks).
+    """
+    c = sup.counters()
+    worst = 0.0
+    if verify:
+        for st in sup.fallback_stops:
+            v = verify_stop(robot, st, constraints, path, chain=chain, path_deviation=False)
+            acc = v.worst_acceleration_ratio
+            worst = max(worst, v.worst_torque_ratio, acc if math.isfinite(acc) else 0.0)
+    out = {k: (float(v) if isinstance(v, float) else int(v)) for k, v in c.items() if k != "verify_seconds"}
+    out["fallback_stops"] = len(sup.fallback_stops)
+    out["fallback_worst_ratio"] = float(worst)
+    out["latched_fault"] = sup.fault
+    return out
 
 
 @dataclass
@@ -64,6 +86,10 @@ class SimulationOptions:
         Optional callable t -> tau_max [N m], what the drives can deliver at ``t`` (fault
         injection: torque limits lowered at run time; the controller saturates there). The
         supervisor keeps planning with its constraint set. Ignored with ``ideal_tracking``.
+    measurement_filter
+        Optional callable (t, q) -> q: what the supervisor measures instead of the plant's q
+        (fault injection: an offset or a wrong joint reading); the controller and the contacts
+        use the true q.
     """
 
     time_cap: float = 120.0
@@ -74,6 +100,7 @@ class SimulationOptions:
     record: bool = True
     optimal_reference_every: int = 10
     drive_limit: Callable[[float], np.ndarray] | None = None
+    measurement_filter: Callable[[float, np.ndarray], np.ndarray] | None = None
 
 
 @dataclass
@@ -187,6 +214,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     done_t = math.nan
     stop_reasons: dict[str, int] = {}
     fail_safe_cycles = 0
+    max_rest_speed = 0.0
+    rest_monitor = sup.settings.rest_speed_limit is not None
     prev_state = sup.state
     has_pose = hasattr(human, "pose")
     table = _HumanTable(human, dt)
@@ -195,8 +224,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         h_a, h_b, h_r = table.at(k, t)
         obs = HumanObservation(h_a, h_b, h_r, t)
         seen = human_filter(t, obs) if human_filter is not None else obs
-        q_meas = plant.q
-        out = sup.update(t, seen, q_meas)
+        q_meas = plant.q if options.measurement_filter is None else options.measurement_filter(t, plant.q)
+        # The rest monitor reads the measured joint speed (the plant's).
+        out = sup.update(t, seen, q_meas, plant.qd if rest_monitor else None)
         cmd, dg = out.command, out.diagnostics
         if dg.state in _HALTING and prev_state in _ON_LAW:
             key = reason_key(dg.reason)
@@ -224,7 +254,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         # True clearance between the robot's and the person's SSL surfaces (the supervisor's
         # forward kinematics at the measured q is reused: same configuration, same points).
         clear = closest_pair(sup.robot_points(plant.q), ssl_index, h_a, h_b, r_v, h_r)[0]
-        moving = dg.state in MOVING_STATES and float(np.abs(plant.qd).max()) > 1e-6
+        speed = float(np.abs(plant.qd).max())
+        moving = dg.state in MOVING_STATES and speed > 1e-6
+        if dg.state in _AT_REST:
+            max_rest_speed = max(max_rest_speed, speed)
         if moving:
             min_clear_moving = min(min_clear_moving, clear)
             if clear < 0:
@@ -310,6 +343,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "stops_fail_safe": int(sum(n for r, n in stop_reasons.items() if r.startswith("fail-safe"))),
         "fail_safe_cycles": int(fail_safe_cycles),
         "solver_faults": int(getattr(sup, "n_solver_faults", 0)),
+        "max_rest_speed": float(max_rest_speed),
+        **_supervisor_counters(sup, robot, constraints, path, chain, options.verify_stops),
         "cycles": int(k + 1),
         "wall_seconds": float(wall),
         "verify_seconds": float(time.perf_counter() - wall0 - wall),

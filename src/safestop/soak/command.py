@@ -18,6 +18,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/soak", help="output folder (default results/soak)")
     p.add_argument("--start-at-rest", action="store_true",
                    help="start each task at rest behind the supervisor's resume check (default: on the nominal law)")
+    p.add_argument("--supervisor", default="study", choices=["study", "library"],
+                   help="study: the configuration's supervisor (the paper's behaviour by default); library: the "
+                        "library's safe one (monitors, fallback chain, verified stops, tasks start at rest)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_soak)
     return p
@@ -47,7 +50,7 @@ def cmd_soak(args) -> int:
 
     res = run_soak(cfg, hours=args.hours, seed=args.seed, approach=approach, constraints=args.constraints,
                    solver=args.solver, sample_every=args.sample_every, out=out, progress=not args.no_progress,
-                   start_at_rest=args.start_at_rest)
+                   start_at_rest=args.start_at_rest, supervisor=args.supervisor)
     s = res.summary
     m, c, v = s["memory"], s["cycle_time_us"], s["solve_time_us"]
     inv = {k: n for k, n in s["invariants"].items() if k != "ok"}

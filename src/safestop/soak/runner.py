@@ -40,6 +40,7 @@ import numpy as np
 from safestop.config import Config, default_config
 from safestop.factory import (
     make_constraints,
+    make_generator,
     make_human,
     make_options,
     make_robot,
@@ -207,7 +208,7 @@ class Soak:
         w0 = time.perf_counter()
         t = self.cfg.trajectory
         gen = RandomTrajectoryGenerator(self.robot, start, n_points=t.n_points, duration=t.duration,
-                                        bench_clearance=t.bench_clearance)
+                                        bench_clearance=t.bench_clearance, sampler=t.sampler)
         seed = self.seed * 1_000_000 + index
         sample = gen.sample(seed)
         pd = PathDynamics(self.robot, sample.path, chain=self.chain)
@@ -256,13 +257,15 @@ class Soak:
             raise ValueError(f"hours must be a positive number, got {hours!r}")
         robot, dt = self.robot, self.dt
         n_total = max(int(round(hours * 3600.0 / dt)), 1)
+        rest_monitor = self.settings.rest_speed_limit is not None
         self.violations = {k: 0 for k in (
             "supervisor_raised", "internal_error_cycles", "non_finite_command", "non_finite_torque",
             "contact_while_moving", "state_stuck", "task_over_time_cap", "torque_ratio_above_limit")}
         self.violation_log: list[dict] = []
         time_cap = self.cfg.simulation.time_cap
         ideal = self.options.ideal_tracking
-        start = np.array(self.cfg.trajectory.start, dtype=float)
+        # The configured start pose, or the robot's ready pose (as make_generator does).
+        start = make_generator(self.cfg, robot).start.copy()
         plant = Plant(robot, start)
         ctrl = ComputedTorqueController(robot, self.options.gains)
         data = robot.create_data()
@@ -308,7 +311,8 @@ class Soak:
             sup = task.sup
             h_a, h_b, h_r = table.at(k, t)
             try:
-                out = sup.update(t, HumanObservation(h_a, h_b, h_r, t), plant.q)
+                obs = HumanObservation(h_a, h_b, h_r, t)
+                out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
             except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
                 self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
                 out = None
@@ -455,7 +459,8 @@ class Soak:
         done = [tk for tk in tasks if tk["completed"]]
         return {
             "approach": self.approach, "constraints": self.constraints.name, "solver": self.solver.name,
-            "seed": self.seed, "start_at_rest": self.start_at_rest,
+            "seed": self.seed, "start_at_rest": self.start_at_rest, "verified_mode": self.settings.verified_stops,
+            "monitors": self.settings.tracking_limit is not None,
             "hours_simulated": n_total * self.dt / 3600.0, "cycles": int(n_total),
             "period_s": self.dt, "wall_seconds": wall, "real_time_factor": n_total * self.dt / wall,
             "sample_every_s": self.sample_cycles * self.dt, "samples": len(samples),
@@ -589,8 +594,20 @@ def write_soak(result: SoakResult, out: str | Path) -> dict[str, Path]:
 
 def run_soak(cfg: Config | None = None, *, hours: float = 1.0, seed: int = 0, approach: str = "path_consistent",
              constraints: str = "paper", solver: str | None = None, sample_every: float = 10.0,
-             out: str | Path | None = None, progress: bool = False, start_at_rest: bool = False) -> SoakResult:
-    """Run a soak and, with ``out``, write its files."""
+             out: str | Path | None = None, progress: bool = False, start_at_rest: bool = False,
+             supervisor: str = "study") -> SoakResult:
+    """Run a soak and, with ``out``, write its files.
+
+    ``supervisor="library"`` runs the library's safe supervisor (monitors, fallback chain,
+    verified stops, every task starting at rest) instead of the configuration's.
+    """
+    if supervisor not in ("study", "library"):
+        raise ValueError(f"supervisor must be 'study' or 'library', got {supervisor!r}")
+    if supervisor == "library":
+        from safestop.factory import library_supervisor
+
+        cfg = library_supervisor(cfg or default_config())
+        start_at_rest = True
     soak = Soak(cfg, approach=approach, seed=seed, constraints=constraints, solver=solver,
                 sample_every=sample_every, start_at_rest=start_at_rest)
     res = soak.run(hours, progress=progress)

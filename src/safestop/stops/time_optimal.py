@@ -40,6 +40,10 @@ from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.path_consistent import PathConsistentStopProblem, check_path_state
 
+#: Accuracy of the step-end limits of the braking law (relative), plain and smooth variants.
+PLAIN_TOLERANCE = 2e-2
+SMOOTH_TOLERANCE = 2e-2
+
 #: Outcome codes of the braking integration.
 STOPPED, INADMISSIBLE, TOO_LONG, PATH_END = 0, 1, 2, 3
 STATUS_TEXT = {STOPPED: "stopped", INADMISSIBLE: "no admissible deceleration", TOO_LONG: "not at rest in time",
@@ -298,6 +302,11 @@ class TimeOptimalStopProblem(StopProblem):
                                        d[:n].copy(), name)
         self.fallback: PathConsistentStopProblem | None = None
         self.fallback_reason = ""
+        # Accuracy of the step-end limits: the plain law takes the gentler of L at both ends of a
+        # step (deviation O(dt^2), below 1e-4 in tests/test_time_optimal.py); the smooth law
+        # clamps its ramp to the limits of the step's start, a deviation of a few 1e-3.
+        self.tolerance = SMOOTH_TOLERANCE if self.smooth else PLAIN_TOLERANCE
+        self._step_violation: float | None = None
         if self.status not in (STOPPED, PATH_END):
             self.fallback = PathConsistentStopProblem(pd, constraints, t_start, gamma, gamma_dot, gamma_ddot)
             self.fallback_reason = (f"time-optimal braking: {STATUS_TEXT[self.status]} at gamma = "
@@ -322,13 +331,29 @@ class TimeOptimalStopProblem(StopProblem):
             r = np.concatenate([r, np.abs(self.pd.joint_acceleration(g, gd, gdd)) / self.constraints.qdd_max], 1)
         return r
 
+    def step_violation(self) -> float:
+        """max ratio - 1 of the braking law at the ends of its steps (computed once)."""
+        if self._step_violation is None:
+            self._step_violation = float(np.max(self.ratios(self.braking.t_s))) - 1.0
+        return self._step_violation
+
     def violation(self, t_s: float) -> float:
-        # The braking law meets its constraints at the ends of every step by construction,
-        # whatever t_s is asked about; between them the dense verification measures it.
-        # (:meth:`ratios` recomputes them for tests and diagnostics.)
+        """Whether the stop of ``t_s`` is the braking law and the braking law meets its limits.
+
+        The braking law is the only candidate: no admissible stop along the path is shorter, so
+        a ``t_s`` below its duration (by more than 1e-9 relative) is infeasible, by the relative
+        shortfall. Otherwise the constraint ratios are recomputed at the ends of every step
+        (:meth:`ratios`); they hold there up to the integration's accuracy
+        (:attr:`tolerance`, O(dt^2) of the steps), which is subtracted.
+        """
         if self.fallback is not None:
             return self.fallback.violation(t_s)
-        return 0.0
+        t_opt = self.braking.t_s
+        if not math.isfinite(t_s):
+            return math.inf
+        if t_s < t_opt * (1.0 - 1e-9) - 1e-12:
+            return (t_opt - t_s) / max(t_opt, 1e-12)
+        return self.step_violation() - self.tolerance
 
     def first_feasible(self, grid, tol, hint=None):
         if self.fallback is not None:

@@ -35,7 +35,8 @@ def reason_key(reason: str) -> str:
     >>> reason_key("danger: robot SSL 4 / human SSL 1, margin -0.012 m")
     'danger'
     """
-    text = str(reason).strip()
+    # The first clause names the cause; what follows a ';' says how it was handled.
+    text = str(reason).split(";", 1)[0].strip()
     if not text:
         return "none"
     if text.startswith("danger"):

@@ -26,8 +26,12 @@ from safestop.paths.path_dynamics import PathDynamics
 from safestop.robot.kinematics import frame_points
 from safestop.separation.protective_distance import SeparationParameters
 from safestop.stops.base import Stop
+from safestop.stops.fallback import Fallback, braking_passes, plan_fallback, refine_until_dense, verified_braking
+from safestop.stops.joint_brake import JointBrakeStop
 from safestop.stops.planners import StopPlanner, default_chain
 from safestop.stops.solvers import ExactSolver, SQPSolver
+from safestop.stops.time_optimal import TimeOptimalStopProblem
+from safestop.supervisor.monitors import HumanSpeedMonitor, RestMonitor, TrackingMonitor
 from safestop.timing.laws import HoldLaw, NominalLaw, ResumeLaw, TimingLaw
 from safestop.validation import check_finite_scalar
 
@@ -42,6 +46,26 @@ class State(str, Enum):
 
 
 STATE_CODES = {s: i for i, s in enumerate(State)}
+
+#: Tracking monitor threshold [rad]: 4 times the largest nominal tracking error of the study
+#: (5.0 mrad, docs/defaults.md).
+TRACKING_LIMIT = 0.02
+#: Rest monitor threshold [rad/s]: about 2.5 times the largest settling speed after a stop
+#: (docs/defaults.md).
+REST_SPEED_LIMIT = 0.5
+#: Largest person speed S_h may use [m/s]: twice ISO 13855's walking speed v_h = 1.6 m/s.
+HUMAN_SPEED_MAX = 3.2
+#: Window of the human-speed estimate [s].
+HUMAN_SPEED_WINDOW = 0.1
+#: How long S_h keeps the largest observed speed [s].
+HUMAN_SPEED_MEMORY = 10.0
+#: S_h adds this many times the measured tracking noise (3 sigma: 99.7 % of Gaussian errors).
+HUMAN_NOISE_FACTOR = 3.0
+#: What to execute when no t_s in the bounds meets the limits.
+FALLBACKS = ("braking", "t_max")
+#: The paper's behaviour (its study configuration sets these explicitly).
+PAPER_BEHAVIOUR = {"start_stopped": False, "fallback": "t_max", "verified_stops": False, "tracking_limit": None,
+                   "rest_speed_limit": None, "human_speed_max": None}
 
 
 @dataclass(frozen=True)
@@ -65,6 +89,35 @@ class SupervisorSettings:
     resume_dwell
         The resume check must pass on every cycle for this long before resuming [s] (0: off,
         resume on the first cycle it passes).
+    start_stopped
+        Start at rest at gamma = 0 behind the resume check (safe default; the paper's study
+        starts on the nominal law, the person being far at t = 0).
+    fallback
+        What to execute when no t_s in [t_min, t_max] meets the limits: ``"braking"`` (safe
+        default: the chain of :mod:`safestop.stops.fallback`, time-optimal braking along the
+        path, else the joint-space brake, densely verified) or ``"t_max"`` (the paper's study:
+        the stop of duration t_max, flagged).
+    verified_stops
+        Refine the t_s of every stop that is executed until the dense check (0.1 ms, exact
+        dynamics) passes (safe default; off in the paper's study).
+    tracking_limit
+        Tracking monitor: max_i |q_measured,i - q_command,i| above this [rad] starts a
+        fail-safe stop and latches a fault (None: off).
+    rest_speed_limit
+        Rest monitor: max_i |qd_i| above this [rad/s] while the robot should be at rest latches
+        a fault (None: off).
+    human_speed_max
+        Human-speed monitor: above v_h the observed speed sets S_h, up to this maximum [m/s];
+        above it, a fail-safe stop (None: off, S_h uses v_h).
+    human_speed_window
+        Window of the human-speed estimate [s].
+    human_speed_memory
+        S_h uses the largest speed observed over this long [s]: a person seen faster than v_h
+        may accelerate again (a walk that turns and starts again), and the present estimate
+        lags an acceleration.
+    human_noise_factor
+        With the human-speed monitor on, S_h also adds this many times the tracking noise the
+        monitor measures (the RMS residual of the end points about their lines; 0: off).
     """
 
     period: float = 1e-3
@@ -74,6 +127,21 @@ class SupervisorSettings:
     max_data_age: float = 0.02
     resume_hysteresis: float = 0.0
     resume_dwell: float = 0.0
+    start_stopped: bool = True
+    fallback: str = "braking"
+    verified_stops: bool = True
+    tracking_limit: float | None = TRACKING_LIMIT
+    rest_speed_limit: float | None = REST_SPEED_LIMIT
+    human_speed_max: float | None = HUMAN_SPEED_MAX
+    human_speed_window: float = HUMAN_SPEED_WINDOW
+    human_speed_memory: float = HUMAN_SPEED_MEMORY
+    human_noise_factor: float = HUMAN_NOISE_FACTOR
+
+    @classmethod
+    def paper(cls, **kw) -> SupervisorSettings:
+        """The paper's behaviour (its study): no monitors, no verified stops, the t_max fallback,
+        starting on the nominal law; ``kw`` sets the timing fields."""
+        return cls(**{**PAPER_BEHAVIOUR, **kw})
 
     def __post_init__(self) -> None:
         check_finite_scalar("period", self.period, lo=0.0, lo_open=True)
@@ -82,6 +150,17 @@ class SupervisorSettings:
         check_finite_scalar("max_data_age", self.max_data_age, lo=0.0)
         check_finite_scalar("resume_hysteresis", self.resume_hysteresis, lo=0.0)
         check_finite_scalar("resume_dwell", self.resume_dwell, lo=0.0)
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {FALLBACKS}, got {self.fallback!r}")
+        for name in ("tracking_limit", "rest_speed_limit", "human_speed_max"):
+            if getattr(self, name) is not None:
+                check_finite_scalar(name, getattr(self, name), lo=0.0, lo_open=True)
+        check_finite_scalar("human_speed_window", self.human_speed_window, lo=0.0, lo_open=True)
+        check_finite_scalar("human_speed_memory", self.human_speed_memory, lo=0.0)
+        check_finite_scalar("human_noise_factor", self.human_noise_factor, lo=0.0)
+        if self.human_speed_max is not None and self.human_speed_max < self.separation.human_speed:
+            raise ValueError(f"human_speed_max ({self.human_speed_max}) must be at least v_h "
+                             f"({self.separation.human_speed})")
 
 
 @dataclass
@@ -121,6 +200,9 @@ class Diagnostics:
     solver_flagged: bool
     solve_seconds: float
     checked: bool
+    human_speed: float = math.nan
+    fallback: str = ""
+    fault: str = ""
 
 
 @dataclass
@@ -143,6 +225,14 @@ class _Check:
     seconds: float
     law: TimingLaw | None = None
     fault: str = ""
+    problem: object | None = None
+    fallback: Fallback | None = None
+    t_solver: float = math.nan
+    s_r: np.ndarray | None = None
+    speed: float = math.nan
+    age: float = 0.0
+    noise: float = 0.0
+    speed_note: str = ""
 
 
 class Supervisor:
@@ -174,7 +264,7 @@ class Supervisor:
     def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
                  settings: SupervisorSettings | None = None, t_prev0: float | None = None,
                  reference: StopPlanner | None = None, reference_every: int = 10, t0: float = 0.0,
-                 start_stopped: bool = False) -> None:
+                 start_stopped: bool | None = None) -> None:
         self.pd = pd
         self.path = pd.path
         self.robot = pd.robot
@@ -202,6 +292,36 @@ class Supervisor:
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = 0.0
         self._clear_since = math.nan  # first cycle of the current run of passed resume checks
+        s = self.settings
+        if start_stopped is None:
+            start_stopped = s.start_stopped
+        self._tracking = TrackingMonitor(s.tracking_limit) if s.tracking_limit is not None else None
+        self._rest = RestMonitor(s.rest_speed_limit) if s.rest_speed_limit is not None else None
+        self._speed = (HumanSpeedMonitor(s.human_speed_window, s.period) if s.human_speed_max is not None
+                       else None)
+        #: A latched fault ('' for none): the robot stays stopped until :meth:`reset_faults`.
+        self.fault = ""
+        self._off_path = False
+        self.human_speed = math.nan
+        self._v_used = s.separation.human_speed
+        self._v_peak, self._v_peak_t = 0.0, -math.inf
+        self._noise_margin = 0.0
+        self._v_note = ""
+        self._prev_q: np.ndarray | None = None
+        self._prev_q_t = math.nan
+        self._verify_offset = 0.0
+        #: Counters of the monitors, fallbacks and verified stops (see :meth:`counters`).
+        self.n_tracking_faults = 0
+        self.n_rest_faults = 0
+        self.n_speed_stops = 0
+        self.n_speed_checks = 0
+        self.fallback_counts = {"braking": 0, "joint_brake": 0, "none": 0}
+        #: The executed stops that came from the fallback chain.
+        self.fallback_stops: list[Stop] = []
+        self.n_verified = 0
+        self.n_dense_checks = 0
+        self.verify_added = 0.0
+        self.verify_seconds = 0.0
         if start_stopped:
             self.state = State.STOPPED
             self.law = HoldLaw(0.0)
@@ -219,7 +339,7 @@ class Supervisor:
 
     # --- the per-cycle call -----------------------------------------------------------
     def update(self, t: float, human: HumanObservation | None,
-               q_measured: np.ndarray | None = None) -> SupervisorOutput:
+               q_measured: np.ndarray | None = None, qd_measured: np.ndarray | None = None) -> SupervisorOutput:
         """One control cycle at time ``t``: decide, and return the reference for ``t``.
 
         Never raises: a time that is not finite or goes backwards, a measured robot state that
@@ -229,11 +349,17 @@ class Supervisor:
         planned one cycle earlier or, without one, the stop of duration t_max; and so does an
         unexpected internal error, after which the supervisor keeps the robot on the stop it
         was executing or holds it.
+
+        ``qd_measured`` (optional) feeds the rest monitor; without it the joint speed is the
+        difference of successive measured positions.
         """
         t, time_problem = self._checked_time(t)
         q_measured, robot_problem = self._checked_robot_state(q_measured)
+        if qd_measured is not None:
+            qd_measured, speed_problem = self._checked_robot_state(qd_measured)
+            robot_problem = robot_problem or speed_problem.replace("robot state", "robot speed")
         try:
-            return self._update(t, human, q_measured, time_problem or robot_problem)
+            return self._update(t, human, q_measured, time_problem or robot_problem, qd_measured)
         except Exception as exc:  # noqa: BLE001 - the control loop must get a command
             return self._emergency(t, f"fail-safe: internal error {type(exc).__name__}: {exc}")
 
@@ -295,7 +421,7 @@ class Supervisor:
         return SupervisorOutput(cmd, diag)
 
     def _update(self, t: float, human: HumanObservation | None, q_measured: np.ndarray | None,
-                input_problem: str) -> SupervisorOutput:
+                input_problem: str, qd_measured: np.ndarray | None = None) -> SupervisorOutput:
         eps = self._eps
         if self.state is State.REACTING and t >= self.stop.t_start - eps:
             self.state = State.STOPPING
@@ -309,23 +435,23 @@ class Supervisor:
             if self.law.state(t)[0] >= 1.0 - 1e-12:
                 self._enter_done()
             else:
-                bad = input_problem or self._human_problem(t, human)
+                bad = input_problem or self._human_problem(t, human) or self._observe_speed(human)
                 chk = self._check(t, self.law, human if not bad else None, q_measured)
                 checked = True
                 if bad or chk.danger:
-                    self.reason = bad or chk.fault or (
+                    self._commit(chk, bad or chk.fault or (
                         f"danger: robot SSL {chk.pair[0] + 1} / human SSL {chk.pair[1] + 1}, "
-                        f"margin {chk.margin:.3f} m")
-                    self.state = State.REACTING
-                    self.stop = chk.stop
-                    self.stops.append(chk.stop)
-                    self.n_stops += 1
+                        f"margin {chk.margin:.3f} m"))
         elif self.state is State.STOPPED:
-            if self._rest_gamma >= 1.0 - 1e-12:
+            if self._rest_gamma >= 1.0 - 1e-12 and not self.fault:
                 self._enter_done()
+            elif self.fault:
+                self.reason = self.fault
+                if self._speed is not None:
+                    self._observe_speed(None if self._human_problem(t, human) else human)
             else:
                 law = ResumeLaw(t, self._rest_gamma, self.settings.nominal_rate, self.settings.resume_blend)
-                bad = input_problem or self._human_problem(t, human)
+                bad = input_problem or self._human_problem(t, human) or self._observe_speed(human)
                 if bad:
                     self.reason = bad
                     self._clear_since = math.nan
@@ -346,10 +472,170 @@ class Supervisor:
                             self.reason = chk.fault
         elif input_problem:
             self.reason = input_problem
+        elif self._speed is not None:
+            self._observe_speed(None if self._human_problem(t, human) else human)
         cmd = self._command(t)
+        if q_measured is not None and (self._tracking is not None or self._rest is not None):
+            cmd = self._monitor_robot(t, cmd, q_measured, qd_measured, checked)
         self._last_command_q = cmd.q
         self._last_command_gamma = cmd.gamma
         return SupervisorOutput(cmd, self._diagnostics(t, checked))
+
+    # --- monitors, fallbacks, verified stops --------------------------------------------
+    def reset_faults(self) -> bool:
+        """Clear a latched monitor fault (an operator's acknowledgement); returns whether it did.
+
+        A robot stopped off its path by the joint-space brake stays latched: resuming along
+        the path from there would make the reference jump.
+        """
+        if self._off_path or not self.fault:
+            return False
+        self.fault = ""
+        return True
+
+    def _latch(self, why: str) -> None:
+        if not self.fault:
+            self.fault = why
+        self.reason = why
+
+    def _observe_speed(self, human: HumanObservation | None) -> str:
+        """Feed the human-speed monitor; '' or why the person is too fast to be covered.
+
+        Sets the speed S_h uses this cycle: v_h, or the observed speed when it is above v_h
+        (up to the maximum); with no estimate yet (after a start, a loss or a
+        re-acquisition), the maximum.
+        """
+        mon = self._speed
+        v_h = self.settings.separation.human_speed
+        if mon is None:
+            self._v_used = v_h
+            return ""
+        if human is None:
+            mon.reset()
+            self.human_speed = math.nan
+            self._v_used = self.settings.human_speed_max
+            self._noise_margin = 0.0
+            self._v_note = "the monitored maximum (no speed estimate)"
+            return ""
+        stamp = float(human.stamp)
+        est = mon.update(np.asarray(human.a, dtype=float), np.asarray(human.b, dtype=float), stamp)
+        self.human_speed = est
+        v_max = self.settings.human_speed_max
+        noise = mon.noise()
+        self._noise_margin = self.settings.human_noise_factor * noise if noise == noise else 0.0
+        self._v_note = "observed"
+        if not est <= v_max:  # NaN: no estimate yet
+            self._v_used = v_max
+            self._v_note = "the monitored maximum (no speed estimate yet)"
+            if est > v_max:
+                return (f"fail-safe: person moving at {est:.2f} m/s, above the monitored maximum "
+                        f"{v_max:.2f} m/s")
+            return ""
+        # The largest speed of the memory (held, then replaced by the present one when it expires).
+        if est >= self._v_peak or stamp - self._v_peak_t > self.settings.human_speed_memory:
+            self._v_peak, self._v_peak_t = est, stamp
+        self._v_used = max(self._v_peak, v_h)
+        return ""
+
+    def _joint_speed(self, t: float, q: np.ndarray, qd: np.ndarray | None) -> np.ndarray | None:
+        if qd is None and self._prev_q is not None and t > self._prev_q_t:
+            qd = (q - self._prev_q) / (t - self._prev_q_t)
+        self._prev_q, self._prev_q_t = q, t
+        return qd
+
+    def _monitor_robot(self, t: float, cmd: Command, q: np.ndarray, qd: np.ndarray | None, checked: bool) -> Command:
+        """Tracking and rest monitors on this cycle's measured state and command."""
+        qd = self._joint_speed(t, q, qd) if self._rest is not None else None
+        why = self._tracking.check(q, cmd.q) if self._tracking is not None else ""
+        if why:
+            self.n_tracking_faults += not self.fault
+        elif self._rest is not None and qd is not None and self.state in (State.STOPPED, State.DONE):
+            why = self._rest.check(qd)
+            self.n_rest_faults += bool(why) and not self.fault
+        if not why:
+            return cmd
+        self._latch(why)
+        if self.state in (State.MOVING, State.RESUMING):
+            # Stop now, on the stop this cycle's check planned (or a new check, whose danger is forced).
+            chk = self._last if checked and self._last is not None else self._check(t, self.law, None, q)
+            self._commit(chk, why)
+            return self._command(t)
+        return cmd
+
+    def _commit(self, chk: _Check, reason: str) -> None:
+        """Start executing the stop of ``chk`` (danger, bad data or a monitor), with ``reason``."""
+        if self.settings.verified_stops and chk.fallback is None and chk.problem is not None:
+            self._verify(chk)
+        if chk.fallback is not None:
+            reason = f"{reason}; {chk.fallback.reason}"
+        v_h = self.settings.separation.human_speed
+        if chk.speed > v_h * (1.0 + 1e-6):
+            reason = f"{reason}; S_h at {chk.speed:.2f} m/s ({chk.speed_note}, above v_h = {v_h:g} m/s)"
+        if reason.startswith("fail-safe: person moving"):
+            self.n_speed_stops += 1
+        self.reason = reason
+        self.state = State.REACTING
+        self.stop = chk.stop
+        self.stops.append(chk.stop)
+        self.n_stops += 1
+        if chk.fallback is not None:
+            self.fallback_stops.append(chk.stop)
+        if isinstance(chk.stop, JointBrakeStop):
+            self._off_path = True
+            self._latch(f"fail-safe: stopped off the path by the joint-space brake ({reason})")
+            self.reason = reason
+
+    def _fallback(self, t_star: float, g: float, gd: float, gdd: float, why: str) -> Fallback:
+        fb = plan_fallback(self.pd, self.planner.constraints, t_star, g, gd, gdd, self.solver.settings,
+                           chain=self._chain, why=why)
+        self.fallback_counts[fb.kind] += 1
+        return fb
+
+    def _verify(self, chk: _Check) -> None:
+        """Refine the stop of ``chk`` until the dense check passes; update its zone."""
+        start = time.perf_counter()
+        prob = chk.problem
+        t_max = self.solver.settings.t_max
+        if isinstance(prob, TimeOptimalStopProblem) and prob.fallback is None:
+            p2, v = verified_braking(self.pd, prob.constraints, prob.t_start, prob.gamma, prob.gamma_dot,
+                                     prob.gamma_ddot, prob.t_max, smooth=prob.smooth, chain=self._chain, first=prob)
+            stop, n, ok = p2.braking, 1, v is not None and braking_passes(v)
+        else:
+            t0 = chk.t_solver if math.isfinite(chk.t_solver) else chk.t_s
+            t, stop, v, n = refine_until_dense(prob, t0, self.pd, t_max, chain=self._chain,
+                                               start=self._verify_offset)
+            ok = v.feasible
+            if ok:
+                self._verify_offset = min(t - t0, 0.01)
+        self.n_dense_checks += n
+        if not ok:
+            g = getattr(prob, "gamma", getattr(prob, "gamma_at_start", 0.0))
+            chk.fallback = self._fallback(prob.t_start, *self._path_state_of(prob, g),
+                                          why="no t_s up to t_max passes the dense check")
+            stop = chk.fallback.stop
+        self.n_verified += 1
+        self.verify_added += max(stop.t_s - chk.t_s, 0.0)
+        sep = self.settings.separation
+        chk.t_s, chk.stop = stop.t_s, stop
+        chk.r_sz = sep.safety_zone_radii(self._r_v, chk.s_r, stop.stopping_distance())
+        chk.s_h = chk.speed * (sep.reaction_time + stop.t_s + chk.age) + chk.noise
+        self.verify_seconds += time.perf_counter() - start
+
+    def _path_state_of(self, prob, g: float) -> tuple[float, float, float]:
+        """(gamma, gamma_dot, gamma_ddot) at t* of a problem (from the planned law)."""
+        if hasattr(prob, "gamma_dot"):
+            return prob.gamma, prob.gamma_dot, prob.gamma_ddot
+        return self.law.state(prob.t_start) if self.law is not None else (g, 0.0, 0.0)
+
+    def counters(self) -> dict:
+        """What the monitors, fallbacks and verified stops did so far (for summaries)."""
+        return {"tracking_faults": self.n_tracking_faults, "rest_faults": self.n_rest_faults,
+                "speed_stops": self.n_speed_stops, "speed_checks": self.n_speed_checks,
+                "fallback_braking": self.fallback_counts["braking"],
+                "fallback_joint_brake": self.fallback_counts["joint_brake"],
+                "fallback_none": self.fallback_counts["none"], "verified_stops_refined": self.n_verified,
+                "dense_checks": self.n_dense_checks, "verify_added_ms": self.verify_added * 1e3,
+                "verify_seconds": self.verify_seconds}
 
     # --- pieces -----------------------------------------------------------------------
     def _human_problem(self, t: float, human: HumanObservation | None) -> str:
@@ -414,6 +700,8 @@ class Supervisor:
         t_s, flagged, fault = self._solve(problem, self._hint(t))
         # Building the problem is part of the solve (approach 3 integrates its stop there).
         solve_seconds = time.perf_counter() - t_solve
+        fallback: Fallback | None = None
+        t_solver = t_s
         if fault:
             self.n_solver_faults += 1
             prev = self._last
@@ -422,16 +710,21 @@ class Supervisor:
                 # The stop planned one cycle ago under the same law passed its check: executing it
                 # is what a detection one cycle earlier would have done.
                 chk = _Check(prev.t_s, prev.stop, prev.r_sz, prev.s_h, -math.inf, math.nan, (-1, -1), True, True,
-                             solve_seconds, law, fault)
+                             solve_seconds, law, fault, prev.problem, prev.fallback, prev.t_solver, prev.s_r,
+                             prev.speed, prev.age, prev.noise, prev.speed_note)
                 self._last = chk
                 return chk
-            # Otherwise the upper bound, the fail-safe choice of DEFAULTS.md.
+            # Otherwise the upper bound, the fail-safe choice of DEFAULTS.md (or the fallback chain).
             t_s, flagged = self.solver.settings.t_max, True
+            if self.settings.fallback == "braking":
+                fallback = self._fallback(t_star, g, gd, gdd, why=fault)
         else:
             self.t_prev = t_s
             self._history = (self._history[2], self._history[3], t, t_s) if not flagged else (math.nan,) * 4
             if flagged:
                 self.n_flagged += 1
+                if self.settings.fallback == "braking":
+                    fallback = self._fallback(t_star, g, gd, gdd, why="no t_s in [t_min, t_max] meets the limits")
         if getattr(problem, "fallback", None) is not None:
             self.n_fallbacks += 1
         self._n_checks += 1
@@ -441,15 +734,28 @@ class Supervisor:
             # Only where the bound t_min does not decide the approach's t_s.
             if t_opt > 0.0 and t_s > self.solver.settings.t_min * (1 + 1e-9) and not flagged:
                 self.ts_ratios.append(t_s / t_opt)
-        stop = problem.stop(t_s)
+        if fallback is not None:
+            stop = fallback.stop
+            t_s = stop.t_s
+        elif self._verify_offset > 0.0 and self.settings.verified_stops and not isinstance(
+                problem, TimeOptimalStopProblem):
+            # The zone covers the stop that would run: the last verified refinement's offset.
+            stop = problem.stop(min(t_s + self._verify_offset, self.solver.settings.t_max))
+        else:
+            stop = problem.stop(t_s)
         s_r = self.pd.swept_distance(g0, g)
         s_s = stop.stopping_distance()
         r_sz = sep.safety_zone_radii(self._r_v, s_r, s_s)
         # S_h covers the stop that will run (approach 3's braking law sets its own duration),
-        # and the age of the data: the person may have walked v_h (t - stamp) since it was taken.
-        s_h = sep.human_distance(stop.t_s)
-        if human is not None:
-            s_h += sep.human_speed * max(t - float(human.stamp), 0.0)
+        # and the age of the data: the person may have walked v (t - stamp) since it was taken.
+        # v is v_h, or the observed speed when the human-speed monitor sees the person faster.
+        v = self._v_used
+        age = max(t - float(human.stamp), 0.0) if human is not None else 0.0
+        if v > sep.human_speed * (1.0 + 1e-6):
+            self.n_speed_checks += 1
+        s_h = v * (sep.reaction_time + stop.t_s) + v * age
+        if self._noise_margin > 0.0:
+            s_h += self._noise_margin
         if human is None or fault:
             margin, dist, pair, danger = -math.inf, math.nan, (-1, -1), True
         else:
@@ -462,7 +768,8 @@ class Supervisor:
                                               np.ascontiguousarray(human.b, dtype=float), r_sz,
                                               np.asarray(human.radius, float) + s_h)
             pair, danger = (k, j), margin < 0.0
-        chk = _Check(t_s, stop, r_sz, s_h, margin, dist, pair, danger, flagged, solve_seconds, law, fault)
+        chk = _Check(t_s, stop, r_sz, s_h, margin, dist, pair, danger, flagged, solve_seconds, law, fault, problem,
+                     fallback, t_solver, s_r, v, age, self._noise_margin, self._v_note)
         self._last = chk
         return chk
 
@@ -526,10 +833,13 @@ class Supervisor:
         if c is None:
             n = self.robot.n_ssl
             return Diagnostics(t, self.state, math.nan, np.full(n, math.nan), math.nan, math.nan,
-                               math.nan, (-1, -1), False, self.reason, False, 0.0, checked)
+                               math.nan, (-1, -1), False, self.reason, False, 0.0, checked, self.human_speed, "",
+                               self.fault)
         if self.state in (State.REACTING, State.STOPPING) and self.stop is not None:
             t_s = self.stop.t_s
         else:
             t_s = c.t_s
         return Diagnostics(t, self.state, t_s, c.r_sz, c.s_h, c.margin, c.distance, c.pair, c.danger,
-                           self.reason, c.flagged and checked, c.seconds if checked else 0.0, checked)
+                           self.reason, c.flagged and checked, c.seconds if checked else 0.0, checked,
+                           self.human_speed, c.fallback.kind if c.fallback is not None and checked else "",
+                           self.fault)

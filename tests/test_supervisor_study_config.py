@@ -1,0 +1,47 @@
+"""The study configuration keeps the paper's behaviour: Table 1's numbers do not change.
+
+``tests/data/study_baseline_3_seeds.json`` holds the rows of seeds 0-2, approaches (1) and (2),
+both constraint sets, computed with ``default_config()`` before the library got its safe
+supervisor defaults (fallback chain, verified stops, monitors, start at rest). The study
+configuration sets the paper's behaviour explicitly, so the same runs must give the same
+numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from safestop.config import default_config
+from safestop.factory import make_supervisor_settings
+from safestop.study.runner import Task, run_task
+
+BASELINE = json.loads((Path(__file__).parent / "data" / "study_baseline_3_seeds.json").read_text())["rows"]
+
+
+def test_the_study_configuration_sets_the_papers_behaviour():
+    s = make_supervisor_settings(default_config())
+    assert s.start_stopped is False and s.fallback == "t_max" and s.verified_stops is False
+    assert s.tracking_limit is None and s.rest_speed_limit is None and s.human_speed_max is None
+
+
+@pytest.fixture(scope="module")
+def cfg_json():
+    cfg = default_config()
+    return json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
+
+
+@pytest.mark.parametrize("row", BASELINE, ids=lambda r: f"{r['constraints']}-{r['approach']}-seed{r['seed']}")
+def test_study_rows_are_those_of_the_code_before_the_safe_defaults(cfg_json, row):
+    got = run_task(cfg_json, Task(row["seed"], row["approach"], row["constraints"], row["solver"]))
+    for key, want in row.items():
+        have = got[key]
+        if isinstance(want, float) and math.isnan(want):
+            assert isinstance(have, float) and math.isnan(have), key
+        elif isinstance(want, float):
+            assert have == pytest.approx(want, rel=1e-12, abs=1e-15), key
+        else:
+            assert have == want, key
