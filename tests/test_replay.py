@@ -11,12 +11,15 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from safestop.cli import main
 from safestop.config import default_config, parse_config
 from safestop.factory import make_robot
 from safestop.replay import STATE_COLORS, ReplayError, build_scene, load_run, write_replay
 from safestop.replay.page import asset
+from safestop.replay.scene import sample_indices, stop_intervals
 from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.supervisor.supervisor import State
 
@@ -342,3 +345,30 @@ def test_a_run_on_a_path_file_draws_that_path(tmp_path):
     csv.unlink()
     with pytest.raises(ReplayError, match="not there any more"):
         build_scene(load_run(out))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from(STATES[:5]), min_size=1, max_size=60))
+def test_stops_are_the_halting_spans_with_the_reason_where_each_starts(states):
+    state = np.array(states)
+    t = np.arange(state.size) * 1e-3
+    reason = np.array([f"r{k}" for k in range(state.size)], dtype=object)
+    stops = stop_intervals(state, t, reason)
+    halting = np.isin(state, list(HALTING))
+    starts = [k for k in range(state.size) if halting[k] and (k == 0 or not halting[k - 1])]
+    assert [s["cycle"] for s in stops] == starts
+    for s in stops:
+        assert s["reason"] == f"r{s['cycle']}"
+        inside = (t >= s["t_start"]) & (t < s["t_end"])
+        assert halting[inside].all()
+        end = int(round(s["t_end"] * 1e3))
+        assert end == state.size - 1 or not halting[end]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 5000), st.sampled_from([50.0, 60.0, 100.0, 250.0, 1000.0]))
+def test_samples_are_at_least_as_fine_as_the_rate_and_keep_both_ends(n, rate):
+    t = np.arange(n) * 1e-3
+    idx = sample_indices(t, rate)
+    assert idx[0] == 0 and idx[-1] == n - 1 and np.all(np.diff(idx) > 0)
+    assert np.all(np.diff(t[idx]) <= 1.0 / rate + 1e-9)

@@ -161,7 +161,8 @@ def sample_indices(t: np.ndarray, rate: float) -> np.ndarray:
     if not (math.isfinite(rate) and rate >= _MIN_RATE):
         raise ReplayError(f"replay rate must be at least {_MIN_RATE:g} Hz, got {rate!r}")
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    step = max(1, int(round(1.0 / (rate * dt))))
+    # Rounded down: the samples are never further apart than 1/rate.
+    step = max(1, int(math.floor(1.0 / (rate * dt) + 1e-9)))
     idx = np.arange(0, t.size, step)
     if idx[-1] != t.size - 1:
         idx = np.append(idx, t.size - 1)
