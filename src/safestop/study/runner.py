@@ -118,11 +118,38 @@ def load_rows(path: Path) -> list[dict]:
     return rows
 
 
+def repair_store(path: Path) -> int:
+    """Cut a last line that an interruption left without its newline; returns the bytes cut.
+
+    Without this, the next row would be appended to the fragment, on the same line, and
+    :func:`load_rows` would drop both. The fragment is never a finished row (a row is written
+    with its newline in one call), so its simulation simply runs again.
+    """
+    if not path.exists():
+        return 0
+    with path.open("rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return 0
+        keep = data.rfind(b"\n") + 1  # 0 when the fragment is the only line
+        fh.truncate(keep)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return len(data) - keep
+
+
 def _append(path: Path, row: dict) -> None:
     from safestop.simulation.io import _clean
 
-    with path.open("a") as fh:
-        fh.write(json.dumps(_clean(row)) + "\n")
+    with path.open("ab+") as fh:
+        # A file that does not end with a newline ends with a fragment: start a new line.
+        fh.seek(0, os.SEEK_END)
+        prefix = b""
+        if fh.tell() > 0:
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                prefix = b"\n"
+        fh.write(prefix + (json.dumps(_clean(row)) + "\n").encode())
         fh.flush()
         os.fsync(fh.fileno())
 
@@ -154,6 +181,7 @@ def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, wo
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store = out / RESULTS_FILE
+    repair_store(store)
     h = config_hash(cfg)
     cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
     example_dir = str(out / "example") if example_seed is not None else None
