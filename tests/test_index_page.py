@@ -107,3 +107,16 @@ def test_report_markdown_becomes_an_html_table():
     assert "<p><b>Table 1.</b> <code>paper</code> set.</p>" in out
     assert "<th>Approach</th><th>t_s [ms]</th>" in out and "<td>ours (1)</td><td>12 ± 3</td>" in out
     assert ":---" not in out
+
+
+def test_replays_re_simulated_in_parallel_processes_are_the_same(study, tmp_path):
+    from safestop.config import parse_config
+    from safestop.study.index_page import write_index
+
+    rows = [json.loads(line) for line in (study / "simulations.jsonl").read_text().splitlines()]
+    page = write_index(rows, tmp_path, parse_config(small_config()), "exact", workers=2, progress=False)
+    replays = sorted(set(re.findall(r"href='(replays/[^']+/replay\.html)'", page.read_text())))
+    assert replays == sorted(set(re.findall(r"href='(replays/[^']+/replay\.html)'",
+                                            (study / "index.html").read_text())))
+    for href in replays:
+        assert _replay_data(tmp_path / href) == _replay_data(study / href)

@@ -161,7 +161,7 @@ def _study(cfg, args, label: str) -> int:
     written = _write_reports(rows, out, cfg, solver)
     from safestop.study.index_page import write_index
 
-    written.append(write_index(rows, out, cfg, solver, progress=not args.no_progress))
+    written.append(write_index(rows, out, cfg, solver, workers=args.workers, progress=not args.no_progress))
     print(f"safestop {label}: {len(rows)} simulations ({solver} solver) in {wall:.0f} s; wrote into {out}:")
     for w in written:
         print(f"  {w.name}")

@@ -13,8 +13,10 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 import re
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,6 +121,37 @@ def resimulate_replay(cfg: Config, row: dict, folder: Path) -> tuple[Path, list[
     return write_replay(folder, folder / "replay.html", stem=stem, config=cfg), diffs
 
 
+def _replay_one(cfg_json: str, row: dict, folder: str) -> tuple[Path | None, list[str], float]:
+    """:func:`resimulate_replay` in a worker process, never raising (a failed replay is reported)."""
+    from safestop.config import parse_config
+
+    t0 = time.perf_counter()
+    try:
+        page, diffs = resimulate_replay(parse_config(json.loads(cfg_json)), row, Path(folder))
+    except Exception as exc:  # a replay must not lose the study's other reports
+        page, diffs = None, [f"replay failed: {type(exc).__name__}: {exc}"]
+    return page, diffs, time.perf_counter() - t0
+
+
+def _replay_all(cfg: Config, rows: list[dict], folder: Path, workers: int | None,
+                progress: bool) -> dict[tuple, tuple[Path | None, list[str]]]:
+    """Re-simulate ``rows`` (one process each, up to ``workers`` at a time) into ``folder``."""
+    cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
+    jobs = [(cfg_json, row, str(folder / _slug(row))) for row in rows]
+    n = min(len(jobs), workers or os.cpu_count() or 1)
+    if n <= 1:
+        results = [_replay_one(*job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=n) as pool:
+            results = list(pool.map(_replay_one, *zip(*jobs)))
+    out = {}
+    for row, (page, diffs, seconds) in zip(rows, results):
+        out[_key(row)] = (page, diffs)
+        if progress:
+            print(f"  replay {_slug(row)}: re-simulated and written in {seconds:.1f} s")
+    return out
+
+
 # --- the two Markdown constructs report.py writes: a caption paragraph and a pipe table ---
 def _inline(text: str) -> str:
     text = html.escape(text)
@@ -164,7 +197,7 @@ code { background: #f4f4f4; padding: 0 3px; }
 
 
 def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, replays: bool = True,
-                max_replays: int = 4, progress: bool = True) -> Path:
+                max_replays: int = 4, workers: int | None = None, progress: bool = True) -> Path:
     """Write ``out/index.html`` for a finished study.
 
     Parameters
@@ -182,6 +215,8 @@ def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, 
         Re-simulate the cases worth a look and link their replays.
     max_replays
         At most this many re-simulations (distinct runs); cases beyond are listed only.
+    workers
+        Re-simulate in up to this many local processes (default: all cores).
     progress
         Print a line per re-simulation.
 
@@ -204,16 +239,11 @@ def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, 
     chosen = pick_cases(rows)
     pages: dict[tuple, tuple[Path | None, list[str]]] = {}
     if replays:
-        for case, row in chosen:
-            if row is None or _key(row) in pages or len(pages) >= max_replays:
-                continue
-            t0 = time.perf_counter()
-            try:
-                pages[_key(row)] = resimulate_replay(cfg, row, out / REPLAY_DIR / _slug(row))
-            except Exception as exc:  # a replay must not lose the study's other reports
-                pages[_key(row)] = (None, [f"replay failed: {type(exc).__name__}: {exc}"])
-            if progress:
-                print(f"  replay of {case.title}: {_slug(row)} re-simulated in {time.perf_counter() - t0:.1f} s")
+        todo: dict[tuple, dict] = {}
+        for _, row in chosen:
+            if row is not None and _key(row) not in todo and len(todo) < max_replays:
+                todo[_key(row)] = row
+        pages = _replay_all(cfg, list(todo.values()), out / REPLAY_DIR, workers, progress)
     parts.append("<table class='cases'><thead><tr><th>case</th><th>run</th><th>value</th><th>replay</th></tr>"
                  "</thead><tbody>")
     for case, row in chosen:
