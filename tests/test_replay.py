@@ -372,3 +372,12 @@ def test_samples_are_at_least_as_fine_as_the_rate_and_keep_both_ends(n, rate):
     idx = sample_indices(t, rate)
     assert idx[0] == 0 and idx[-1] == n - 1 and np.all(np.diff(idx) > 0)
     assert np.all(np.diff(t[idx]) <= 1.0 / rate + 1e-9)
+
+
+def test_every_stop_is_marked_on_the_timeline_with_its_reason(page, scene):
+    flags = page.eval_on_selector_all(".stop-flag", "els => els.map(e => ({text: e.textContent, title: e.title, "
+                                      "left: e.getBoundingClientRect().left}))")
+    assert len(flags) == len(scene["stops"]) >= 2
+    for flag, stop in zip(flags, scene["stops"]):
+        assert flag["title"].endswith(stop["reason"]) and flag["text"] == stop["key"]
+    assert flags[0]["left"] < flags[1]["left"]

@@ -243,6 +243,13 @@
   // ---- stop markers on the timeline -----------------------------------------------------
   const t0 = S.t[0], t1 = S.t[N - 1], span = Math.max(t1 - t0, 1e-9);
   const pct = function (t) { return (100 * (t - t0) / span) + "%"; };
+  // The first sample at or after time t.
+  function indexAt(t) {
+    let lo = 0, hi = N - 1;
+    while (lo < hi) { const mid = (lo + hi) >> 1; if (S.t[mid] < t - 1e-9) lo = mid + 1; else hi = mid; }
+    return lo;
+  }
+  const flags = [];
   D.stops.forEach(function (s, n) {
     const band = document.createElement("div");
     band.className = "stop-band";
@@ -251,13 +258,33 @@
     band.title = "stop " + (n + 1) + ", " + s.t_start.toFixed(3) + "-" + s.t_end.toFixed(3) + " s: " + s.reason;
     ui.stopsBar.appendChild(band);
     const flag = document.createElement("div");
-    flag.className = "stop-flag row" + (n % 3);
     flag.style.left = pct(s.t_start);
-    flag.textContent = s.key;
     flag.title = band.title;
-    flag.addEventListener("click", function () { api.seek(Math.round((s.t_start - t0) * D.rate)); });
+    flag.addEventListener("click", function () { api.seek(indexAt(s.t_start)); });
     ui.stopsBar.appendChild(flag);
+    flags.push({ el: flag, text: s.key, frac: (s.t_start - t0) / span });
   });
+  // Each stop's reason is written where it starts, in the first of three rows with room;
+  // where none has room (many stops close together) a tick marks the start and the reason
+  // shows on hover and in the side panel.
+  function layoutFlags() {
+    const w = ui.stopsBar.clientWidth;
+    const ends = [-Infinity, -Infinity, -Infinity];
+    flags.forEach(function (f) {
+      f.el.className = "stop-flag row0";
+      f.el.textContent = f.text;
+      const x = f.frac * w, width = f.el.offsetWidth + 4;
+      const row = ends.findIndex(function (e) { return e <= x; });
+      if (row < 0) {
+        f.el.textContent = "";
+        f.el.className = "stop-flag bare";
+      } else {
+        ends[row] = x + width;
+        f.el.className = "stop-flag row" + row;
+      }
+    });
+    api.labelledStops = flags.filter(function (f) { return f.el.textContent !== ""; }).length;
+  }
 
   // ---- small time-series plots with a cursor ------------------------------------------------
   function Plot(id, title, series, unit) {
@@ -289,7 +316,9 @@
     if (!isFinite(lo)) { lo = 0; hi = 1; }
     if (hi - lo < 1e-9) { hi += 0.5; lo -= 0.5; }
     const m = 0.08 * (hi - lo);
-    this.lo = lo - m; this.hi = hi + m;
+    // A quantity that is never negative (t_s, r_SZ) gets no negative axis.
+    this.lo = lo >= 0 ? Math.max(0, lo - m) : lo - m;
+    this.hi = hi + m;
     this.bg.width = this.canvas.width;
     this.bg.height = this.canvas.height;
     const ctx = this.bg.getContext("2d");
@@ -360,6 +389,7 @@
     camera.aspect = w / Math.max(h, 1);
     camera.updateProjectionMatrix();
     plots.forEach(function (p) { p.layout(); p.cursor(Math.max(index, 0)); });
+    layoutFlags();
     needsRender = true;
   }
   const tmp = new THREE.Vector3();
