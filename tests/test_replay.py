@@ -381,3 +381,13 @@ def test_every_stop_is_marked_on_the_timeline_with_its_reason(page, scene):
     for flag, stop in zip(flags, scene["stops"]):
         assert flag["title"].endswith(stop["reason"]) and flag["text"] == stop["key"]
     assert flags[0]["left"] < flags[1]["left"]
+
+
+def test_a_run_recorded_without_reasons_still_replays_and_says_so(run_dir, tmp_path):
+    old = tmp_path / "old"
+    old.mkdir()
+    pq.write_table(pq.read_table(run_dir / "run.parquet").drop(["reason"]), old / "run.parquet")
+    for name in ("run.json", "config.yaml"):
+        shutil.copy(run_dir / name, old / name)
+    stops = build_scene(load_run(old))["stops"]
+    assert len(stops) >= 2 and all(s["reason"].startswith("reason not recorded") for s in stops)
