@@ -342,7 +342,8 @@ def _scale_masses(model: pin.Model, scale: float) -> None:
 
 
 def _vector(loaded: LoadedDescription, field: str, value: Vector | None, fallback: np.ndarray | None,
-            n: int, why_missing: str) -> np.ndarray | None:
+            n: int) -> np.ndarray | None:
+    """``value`` (checked to have ``n`` entries), else ``fallback`` (the URDF's), else None."""
     if value is None:
         if fallback is None:
             return None
@@ -375,7 +376,7 @@ def _limits(loaded: LoadedDescription, model: pin.Model, defaults: dict[str, np.
     values = {}
     for key, attr in LIMIT_FIELDS.items():
         given = getattr(loaded.description.limits, key)
-        v = _vector(loaded, f"limits.{key}", given, defaults.get(attr), n, "")
+        v = _vector(loaded, f"limits.{key}", given, defaults.get(attr), n)
         if v is None and attr != "tau_dot_max":
             raise _err(loaded, f"limits.{key}", "the URDF has no such limit; give one value per joint in the "
                        "description (and its source in limits.sources)")
@@ -389,12 +390,12 @@ def _limits(loaded: LoadedDescription, model: pin.Model, defaults: dict[str, np.
 def _friction(loaded: LoadedDescription, n: int, damping: np.ndarray, coulomb: np.ndarray,
               sigmoid: dict[str, np.ndarray] | None = None) -> FrictionModel:
     fr = loaded.description.friction
-    viscous = _vector(loaded, "friction.viscous", fr.viscous, damping, n, "")
-    coul = _vector(loaded, "friction.coulomb", fr.coulomb, coulomb, n, "")
+    viscous = _vector(loaded, "friction.viscous", fr.viscous, damping, n)
+    coul = _vector(loaded, "friction.coulomb", fr.coulomb, coulomb, n)
     kw = {}
     if fr.model == "sigmoid":
         for p in ("phi1", "phi2", "phi3"):
-            v = _vector(loaded, f"friction.{p}", getattr(fr, p), (sigmoid or {}).get(p), n, "")
+            v = _vector(loaded, f"friction.{p}", getattr(fr, p), (sigmoid or {}).get(p), n)
             if v is None:
                 raise _err(loaded, f"friction.{p}", "the sigmoid model needs phi1, phi2 and phi3, one value per joint")
             kw[p] = v

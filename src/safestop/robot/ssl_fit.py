@@ -97,7 +97,10 @@ def link_geometry(robot: RobotModel, links: tuple[str, ...] | list[str]) -> dict
     ValueError
         For a robot without a URDF, a link without collision geometry, or a missing mesh.
     """
-    import trimesh
+    try:
+        import trimesh
+    except ImportError:
+        raise ValueError("fitting SSLs to meshes needs trimesh: pip install 'safestop[mesh]'") from None
 
     from safestop.robot.description import LoadedDescription, _urdf_model, package_dirs, urdf_path
 
