@@ -148,3 +148,45 @@ def test_a_five_seed_study_runs_on_the_robot_with_no_contact_while_moving(tmp_pa
         assert r["worst_torque_ratio"] <= 1.0 + 1e-6
         assert all(math.isfinite(r[f"rms_r_sz_{i}"]) for i in range(1, 5))
     assert sum(r["r_stops"] for r in rows) > 0  # the person does come close: the test is not empty
+
+
+def test_a_rotated_base_turns_gravity_and_moves_the_points_as_pinocchio_says(tmp_path):
+    import yaml
+
+    from safestop.robot.description import build_robot, load_description
+
+    d = description("ur5").description.model_dump(mode="json", exclude_defaults=True)
+    d["base"] = {"position": [0.3, -0.2, 1.1], "rpy": [0.4, -0.3, 1.2]}
+    (tmp_path / "ur5.yaml").write_text(yaml.safe_dump(d))
+    robot = build_robot(load_description(tmp_path / "ur5.yaml"))
+    model, _, desc = _reference("ur5")
+    base = pin.SE3(pin.rpy.rpyToMatrix(0.4, -0.3, 1.2), np.array([0.3, -0.2, 1.1]))
+    model.gravity = pin.Motion(base.rotation.T @ np.array([0.0, 0.0, -9.81]), np.zeros(3))
+    data, ref_data = robot.create_data(), model.createData()
+    for q, qd, qdd in _states(robot, 10, seed=2):
+        np.testing.assert_allclose(rnea(robot, data, q, qd, qdd), pin.rnea(model, ref_data, q, qd, qdd), atol=1e-9)
+        pin.forwardKinematics(model, ref_data, q)
+        pin.updateFramePlacements(model, ref_data)
+        a, b = ssl_segments(robot, frame_points_and_velocities(robot, data, q, qd)[0])
+        for k, s in enumerate(desc.ssls):
+            np.testing.assert_allclose(a[k], _ref_point(model, ref_data, desc, base, s.start), atol=1e-9)
+            np.testing.assert_allclose(b[k], _ref_point(model, ref_data, desc, base, s.end), atol=1e-9)
+
+
+def test_a_robot_the_compiled_chain_cannot_hold_falls_back_to_pinocchio(tmp_path):
+    import yaml
+
+    from safestop.robot.description import build_robot, load_description
+    from safestop.stops.planners import default_chain
+
+    d = description("panda-urdf").description.model_dump(mode="json", exclude_defaults=True)
+    for key in ("joints", "locked"):
+        d.pop(key)  # every joint, the two prismatic fingers included
+    d["ready"] = d["ready"] + [0.01, 0.01]
+    d["limits"] = {"acceleration": [10.0] * 9, "torque_rate": [1000.0] * 9}
+    (tmp_path / "panda9.yaml").write_text(yaml.safe_dump(d))
+    robot = build_robot(load_description(tmp_path / "panda9.yaml"))
+    assert robot.nq == 9
+    with pytest.raises(ValueError, match="only revolute joints"):
+        SerialChain.from_robot(robot)
+    assert default_chain(robot) is None

@@ -19,14 +19,21 @@ from safestop.stops.time_optimal import TimeOptimalStopProblem
 
 
 def default_chain(robot):
-    """The compiled chain of ``robot`` when Numba is available (else None: Pinocchio loops)."""
+    """The compiled chain of ``robot`` when Numba is available (else None: Pinocchio loops).
+
+    A robot the chain cannot represent (a joint that is not revolute, a tree that is not a
+    serial chain) also gets None: Pinocchio computes the same quantities, more slowly.
+    """
     from safestop.robot import kernels
 
     if not getattr(kernels, "NUMBA_AVAILABLE", False) or robot.friction.kind == "sigmoid":
         return None
     from safestop.robot.chain import SerialChain
 
-    return SerialChain.from_robot(robot)
+    try:
+        return SerialChain.from_robot(robot)
+    except ValueError:
+        return None
 
 
 class StopPlanner(ABC):
