@@ -350,7 +350,8 @@ def build_scene(run: RunRecord, *, rate: float = DEFAULT_RATE, path_points: int 
                                                            "config": Path(run.config_source).name},
         "rate": float(rate),
         "states": [st.value for st in State],
-        "state_colors": STATE_COLORS,
+        # Every state gets a colour, grey for one this table does not know yet.
+        "state_colors": {st.value: STATE_COLORS.get(st.value, "#7f7f7f") for st in State},
         "robot": {"n_joints": robot.nq, "ssl_names": list(robot.ssl_names), "ssl_radii": r_v.tolist(),
                   "point_frames": list(robot.point_frames), "ssl_index": robot.ssl_point_index.tolist(),
                   "tcp_index": robot.tcp_point_index},
