@@ -58,3 +58,18 @@ def test_the_bundled_radii_are_the_fit_rounded_up_to_a_tenth_of_a_millimetre(nam
 def test_the_built_in_panda_has_no_meshes_to_fit():
     with pytest.raises(ValueError, match="no URDF"):
         link_geometry(load_robot("panda"), ["link1"])
+
+
+def test_fit_ssl_panda_reports_the_hand_set_radii_beside_the_fitted_ones(tmp_path, capsys):
+    from safestop.cli import main
+    from safestop.robot.description import load_description
+
+    out = tmp_path / "panda-fitted.yaml"
+    assert main(["robot", "fit-ssl", "panda", "-o", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "on Franka's URDF meshes" in report
+    fitted = load_robot("panda-urdf").ssl_radii  # the same table on the same meshes
+    for hand_set, r in zip((0.11, 0.09, 0.09, 0.10), fitted):
+        assert f"{hand_set:.4f} {r:8.4f}" in report
+    written = load_description(out).description
+    assert written.model == "panda-gaz-2019" and [s.radius for s in written.ssls] == list(fitted)
