@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pandas as pd
@@ -98,6 +99,23 @@ def test_fidelity_runs_resumes_and_reports_every_rms_definition(tmp_path, monkey
     assert "Change of each mean from `default`" in text and "| `resume-dwell` | " in text
     csv = pd.read_csv(tmp_path / "fidelity.csv")
     assert set(csv["rms"]) == {"monitored", "stops", "all"} and set(csv["cell"]) == set(names)
+
+
+def test_stored_rows_survive_a_new_configuration_field(tmp_path, monkeypatch):
+    """A row is reused by its cell key (what the cell sets apart from the defaults) even when the
+    full configuration hash changed, as it does when the configuration gains a field."""
+    real = fidelity.cell_config
+    monkeypatch.setattr(fidelity, "cell_config", lambda name, n=None, first_seed=None: _short(real(name), n or 1))
+    fidelity.run_fidelity(tmp_path, ["resume-dwell"], workers=1, progress=False)
+    store = tmp_path / "resume-dwell" / RESULTS_FILE
+    rows = load_rows(store)
+    assert len(rows) == 2 and all(r["cell_key"] == fidelity.cell_key(_short(real("resume-dwell"), 1)) for r in rows)
+    store.write_text("".join(json.dumps({**r, "config_hash": "0" * 16}) + "\n" for r in rows))
+    seen = []
+    res = fidelity.run_fidelity(tmp_path, ["resume-dwell"], workers=1, progress=False,
+                                on_row=lambda cell, row: seen.append(row))
+    assert seen == [] and len(res["resume-dwell"]) == 2
+    assert fidelity.cell_key(real("default")) != fidelity.cell_key(real("resume-dwell"))
 
 
 def test_cell_summary_ratios_are_the_paper_definitions():

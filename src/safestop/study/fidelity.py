@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from safestop.config import Config, parse_config
+from safestop.config import Config, default_config, parse_config
 from safestop.presets import load_preset, preset_names
 from safestop.study.report import PAPER_TABLE1, RMS_DEFINITIONS, table1
 from safestop.study.runner import RESULTS_FILE, Task, _append, config_hash, load_rows, run_task, tasks_of
@@ -165,6 +165,30 @@ class _Store:
     cfg_json: str
     wanted: list[Task]
     done: dict
+    key: str = ""
+
+
+def _value_at(data: dict, dotted: str):
+    for part in dotted.split("."):
+        data = data[part]
+    return data
+
+
+def cell_key(cfg: Config) -> str:
+    """A fingerprint of what a cell sets differently from the defaults (the study section aside).
+
+    Unlike :func:`~safestop.study.runner.config_hash` it does not change when the configuration
+    gains a field whose default is the old behaviour, so a cell's stored runs stay reusable
+    across such versions; a row is reused when either fingerprint matches.
+    """
+    import hashlib
+
+    base = default_config().model_dump(mode="json")
+    data = cfg.model_dump(mode="json")
+    base.pop("study", None)
+    data.pop("study", None)
+    diff = {k: _value_at(data, k) for k in _differences(base, data)}
+    return hashlib.sha256(json.dumps(diff, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _open_store(out: Path, name: str, n: int | None) -> _Store:
@@ -172,11 +196,12 @@ def _open_store(out: Path, name: str, n: int | None) -> _Store:
     folder = out / name
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / RESULTS_FILE
-    h = config_hash(cfg)
+    h, key = config_hash(cfg), cell_key(cfg)
     done = {(r["seed"], r["approach"], r["constraints"], r["solver"]): r
-            for r in load_rows(path) if r.get("config_hash") == h}
+            for r in load_rows(path) if r.get("config_hash") == h or r.get("cell_key") == key}
     (folder / "config.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=1, sort_keys=True))
-    return _Store(name, path, h, json.dumps(cfg.model_dump(mode="json"), sort_keys=True), tasks_of(cfg), done)
+    return _Store(name, path, h, json.dumps(cfg.model_dump(mode="json"), sort_keys=True), tasks_of(cfg), done,
+                  key)
 
 
 def run_fidelity(out_dir: str | Path, names: Sequence[str], *, n: int | None = None, workers: int | None = None,
@@ -202,6 +227,7 @@ def run_fidelity(out_dir: str | Path, names: Sequence[str], *, n: int | None = N
 
     def finished(name: str, row: dict) -> None:
         store = stores[name]
+        row["cell_key"] = store.key
         _append(store.path, row)
         store.done[(row["seed"], row["approach"], row["constraints"], row["solver"])] = row
         if on_row is not None:
@@ -243,9 +269,9 @@ def stored_results(out_dir: str | Path, names: Iterable[str], n: int | None = No
     res = {}
     for name in names:
         cfg = cell_config(name, n)
-        h = config_hash(cfg)
+        h, key = config_hash(cfg), cell_key(cfg)
         rows = {(r["seed"], r["approach"], r["constraints"], r["solver"]): r
-                for r in load_rows(out / name / RESULTS_FILE) if r.get("config_hash") == h}
+                for r in load_rows(out / name / RESULTS_FILE) if r.get("config_hash") == h or r.get("cell_key") == key}
         res[name] = pd.DataFrame([rows[t.key] for t in tasks_of(cfg) if t.key in rows])
     return res
 
