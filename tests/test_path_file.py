@@ -145,3 +145,12 @@ def test_any_csv_is_loaded_or_refused_with_a_path_file_error(tmp_path, ur5, rows
     else:  # what loads is a path within the limits
         q = lp.path.q(np.linspace(0.0, 1.0, 101))
         assert np.all(q >= ur5.limits.q_min - 1e-9) and np.all(q <= ur5.limits.q_max + 1e-9)
+
+
+def test_run_help_names_every_approach(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["run", "--help"])
+    assert done.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for name in ("path_consistent (1", "quintic (2", "time_optimal (3", "time_optimal_smooth (3s", "--robot", "--path"):
+        assert name in text
