@@ -100,15 +100,17 @@ def test_bad_description_files_fail_naming_the_field(tmp_path, change, expected)
     assert expected in str(err.value)
 
 
-def test_a_missing_mesh_fails_when_the_ssls_are_fitted(tmp_path):
+def test_a_missing_mesh_fails_naming_the_ssl_link_and_file(tmp_path):
     src = ERD / "example-robot-data/robots/ur_description/urdf/ur5_joint_limited_robot.urdf"
     text = src.read_text().replace("ur5/collision/forearm.stl", "ur5/collision/forearm_gone.stl")
     (tmp_path / "ur5.urdf").write_text(text)
     d = ur5_dict()
     d["urdf"] = "ur5.urdf"
-    d["ssls"][2]["radius"] = "fit"
-    with pytest.raises(ValueError, match=r"forearm_gone\.stl could not be found"):
+    with pytest.raises(DescriptionError, match=r"ssls\[2\]\.links: the collision mesh "
+                                               r"'package://.*forearm_gone\.stl' of link 'forearm_link' is not found"):
         load(write(tmp_path, d))
+    d["ssls"][2]["links"] = []  # no SSL covers the forearm: its mesh is not needed
+    assert load(write(tmp_path, d)).nq == 6
 
 
 def test_not_yaml_and_not_a_mapping_are_refused(tmp_path):

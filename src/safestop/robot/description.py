@@ -325,6 +325,39 @@ def _urdf_model(loaded: LoadedDescription) -> tuple[pin.Model, Path]:
     return model, path
 
 
+def _mesh_file(loaded: LoadedDescription, urdf: Path, uri: str) -> Path | None:
+    """Where a URDF mesh URI points (as Pinocchio resolves it), or None if no such file."""
+    if uri.startswith("package://"):
+        rel = uri[len("package://"):]
+        hits = [Path(d) / rel for d in package_dirs(loaded) if (Path(d) / rel).is_file()]
+        return hits[0] if hits else None
+    p = Path(uri[len("file://"):] if uri.startswith("file://") else uri)
+    p = p if p.is_absolute() else urdf.parent / p
+    return p if p.is_file() else None
+
+
+def _check_meshes(loaded: LoadedDescription, urdf: Path) -> None:
+    """Every collision mesh of the links the SSLs cover exists (the fit and the figures load them)."""
+    import xml.etree.ElementTree as ET
+
+    wanted = {link: i for i, s in enumerate(loaded.description.ssls) for link in s.links}
+    if not wanted:
+        return
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise _err(loaded, "urdf", f"{urdf.name} is not XML: {exc}") from None
+    for link in root.iter("link"):
+        name = link.get("name")
+        if name not in wanted:
+            continue
+        for mesh in link.findall("collision/geometry/mesh"):
+            uri = mesh.get("filename", "")
+            if _mesh_file(loaded, urdf, uri) is None:
+                raise _err(loaded, f"ssls[{wanted[name]}].links", f"the collision mesh {uri!r} of link {name!r} "
+                           f"is not found (package folders: {package_dirs(loaded)})", name)
+
+
 def _place_base(model: pin.Model, base: pin.SE3) -> None:
     """Put the robot's base at ``base``: every joint and frame attached to the world moves."""
     for jid in range(1, model.njoints):
@@ -439,7 +472,8 @@ def build_robot(loaded: LoadedDescription, *, base_position: tuple[float, float,
     else:
         if hand_inertia:
             raise _err(loaded, "hand_inertia", "applies only to the built-in Panda model", True)
-        model, _ = _urdf_model(loaded)
+        model, path = _urdf_model(loaded)
+        _check_meshes(loaded, path)
         _place_base(model, base)
         model.gravity = pin.Motion(np.array([0.0, 0.0, -gravity]), np.zeros(3))
         if mass_scale != 1.0:
