@@ -28,7 +28,7 @@ from safestop.faults import (
     pass_times,
     pass_windows,
 )
-from safestop.faults.campaign import CampaignSettings, CampaignTask, run_task, tasks_of
+from safestop.faults.campaign import CampaignSettings, CampaignTask, run_campaign, run_task, tasks_of
 from safestop.faults.report import summary_table
 from safestop.human import WalkingMotion
 from safestop.robot.panda import build_panda
@@ -295,3 +295,13 @@ def test_faults_command_writes_loadable_tables(tmp_path):
     assert (out / "faults.png").stat().st_size > 0 and (out / "fault_reasons.png").stat().st_size > 0
     meta = json.loads((out / "campaign.json").read_text())
     assert meta["simulations"] == 2
+
+
+def test_a_campaign_on_two_workers_gives_the_rows_of_one():
+    cfg = default_config()
+    tasks = tasks_of(["baseline", "noise_1cm"], ["path_consistent"], [0, 1])
+    settings = CampaignSettings(time_cap=1.5, supervisor="library")
+    one = run_campaign(cfg, tasks, settings, workers=1, progress=False)
+    two = run_campaign(cfg, tasks, settings, workers=2, progress=False)
+    assert [json.dumps(r, sort_keys=True) for r in one] == [json.dumps(r, sort_keys=True) for r in two]
+    assert all(r["supervisor"] == "library" for r in one)

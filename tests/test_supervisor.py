@@ -140,3 +140,75 @@ def test_a_supervisor_started_stopped_moves_only_once_a_check_passes(panda, path
     assert far[-1].command.gamma > 0.0
     # The resume blend starts from rest: no jump in speed.
     assert np.linalg.norm(far[0].command.qd) < 1e-9
+
+
+def _paper(panda, path_dynamics, **kw):
+    cs = constraint_set("paper", panda)
+    return Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), ExactSolver(),
+                      SupervisorSettings.paper(**kw))
+
+
+def _person_at(x):
+    def person(t):
+        a = np.array([[x, 0.0, 0.9]])
+        return HumanObservation(a, a + [0, 0, 0.6], np.array([0.2]), t)
+    return person
+
+
+def test_resume_hysteresis_holds_the_robot_until_the_margin_clears_it(panda, path_dynamics):
+    # Stop for a near person, then find where the person may stand so that the resume check
+    # passes with a margin between 0 and the hysteresis.
+    sup = _paper(panda, path_dynamics, resume_hysteresis=0.2)
+    _run(sup, _far_person, 0.0, 1.2)
+    _run(sup, _near_person, 1.2, 2.6)
+    assert sup.state is State.STOPPED
+    plain = _paper(panda, path_dynamics)
+    _run(plain, _far_person, 0.0, 1.2)
+    _run(plain, _near_person, 1.2, 2.6)
+    for x in np.linspace(0.6, 3.0, 49):
+        probe = plain._check(2.6, plain.law, _person_at(x)(2.6), None)
+        if 0.02 < probe.margin < 0.18:
+            break
+    else:
+        pytest.fail("no position with a margin inside the hysteresis")
+    outs = _run(sup, _person_at(x), 2.6, 2.8)
+    assert all(o.diagnostics.state is State.STOPPED for o in outs)  # clear, but not by 0.2 m
+    assert 0.0 < outs[-1].diagnostics.margin < 0.2
+    outs = _run(sup, _far_person, 2.8, 2.9)
+    assert outs[0].diagnostics.state is State.RESUMING
+
+
+def test_resuming_becomes_moving_after_the_blend_and_a_new_danger_stops_it(panda, path_dynamics):
+    sup = _paper(panda, path_dynamics)
+    _run(sup, _far_person, 0.0, 1.2)
+    _run(sup, _near_person, 1.2, 2.6)
+    outs = _run(sup, _far_person, 2.6, 3.0)
+    assert outs[0].diagnostics.state is State.RESUMING and outs[-1].diagnostics.state is State.RESUMING
+    # A new danger while resuming: a stop from the resume law.
+    outs = _run(sup, _near_person, 3.0, 3.1)
+    assert outs[0].diagnostics.state is State.REACTING and "danger" in outs[0].diagnostics.reason
+    assert sup.stop.t_start == pytest.approx(3.005)
+    _run(sup, _near_person, 3.1, 4.5)
+    outs = _run(sup, _far_person, 4.5, 5.2)
+    states = [o.diagnostics.state for o in outs]
+    k = states.index(State.MOVING)
+    assert all(s is State.RESUMING for s in states[:k]) and k * 1e-3 == pytest.approx(0.5, abs=1.5e-3)
+
+
+def test_an_internal_error_while_stopping_keeps_executing_the_stop(panda, path_dynamics, monkeypatch):
+    sup = _paper(panda, path_dynamics)
+    _run(sup, _far_person, 0.0, 1.2)
+    outs = _run(sup, _near_person, 1.2, 1.207)
+    assert outs[-1].diagnostics.state is State.STOPPING
+    stop = sup.stop
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("diagnostics exploded")
+
+    monkeypatch.setattr(sup, "_command", boom)
+    out = sup.update(1.208, _near_person(1.208))
+    assert "internal error RuntimeError: diagnostics exploded" in out.diagnostics.reason
+    assert out.diagnostics.state is State.STOPPING and sup.stop is stop
+    q, qd, _ = stop.state_at(1.208)
+    np.testing.assert_allclose(out.command.q, q)
+    np.testing.assert_allclose(out.command.qd, qd)

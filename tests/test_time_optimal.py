@@ -62,8 +62,18 @@ def test_smooth_braking_respects_the_torque_rate_limit(panda, sample, path_dynam
         tau -= path_dynamics.fc * np.sign(path_dynamics.interpolate(path_dynamics.dq, g))
         tau_rate = np.abs(np.diff(tau, axis=0)) / 1e-4
         assert np.all(tau_rate <= rate * (1 + 1e-2)), tau_rate.max(axis=0)
-        # Smooth start: the acceleration is continuous at t* (0 on the nominal law).
-        assert abs(stop._a[0]) <= 0.8 * 1000.0 / 1e-3 * 2e-4 + 1e-9 or abs(stop._a[0]) < 1.0
+
+    # Smooth start: no jump at t*, whatever the path acceleration there. The stop starts from
+    # the reference (q, qd, qdd) of the state it brakes from, and its first step's acceleration
+    # is that state's gamma_ddot.
+    for gamma in GAMMAS:
+        for gdd0 in (0.0, 0.05, -0.05):
+            p = TimeOptimalStopProblem(path_dynamics, cs, 0.0, gamma, 0.1, gdd0, smooth=True)
+            stop = p.braking
+            assert stop._a[0] == gdd0
+            start = sample.path.joint_reference(gamma, 0.1, gdd0)
+            v = verify_stop(panda, stop, cs, sample.path, start_state=start, path_deviation=False)
+            assert v.start_jump <= 1e-9
 
 
 def test_smooth_braking_is_slower_than_the_bang_bang_one(path_dynamics, cs):

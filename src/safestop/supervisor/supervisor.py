@@ -431,6 +431,14 @@ class Supervisor:
             self.state = State.MOVING
 
         checked = False
+        if self._rest is not None and q_measured is not None:
+            # Before any decision: an arm that moves while it should be at rest must not resume.
+            qd = self._joint_speed(t, q_measured, qd_measured)
+            if qd is not None and self.state in (State.STOPPED, State.DONE):
+                why = self._rest.check(qd)
+                if why:
+                    self.n_rest_faults += not self.fault
+                    self._latch(why)
         if self.state in (State.MOVING, State.RESUMING):
             if self.law.state(t)[0] >= 1.0 - 1e-12:
                 self._enter_done()
@@ -475,8 +483,8 @@ class Supervisor:
         elif self._speed is not None:
             self._observe_speed(None if self._human_problem(t, human) else human)
         cmd = self._command(t)
-        if q_measured is not None and (self._tracking is not None or self._rest is not None):
-            cmd = self._monitor_robot(t, cmd, q_measured, qd_measured, checked)
+        if q_measured is not None and self._tracking is not None:
+            cmd = self._monitor_robot(t, cmd, q_measured, checked)
         self._last_command_q = cmd.q
         self._last_command_gamma = cmd.gamma
         return SupervisorOutput(cmd, self._diagnostics(t, checked))
@@ -543,17 +551,12 @@ class Supervisor:
         self._prev_q, self._prev_q_t = q, t
         return qd
 
-    def _monitor_robot(self, t: float, cmd: Command, q: np.ndarray, qd: np.ndarray | None, checked: bool) -> Command:
-        """Tracking and rest monitors on this cycle's measured state and command."""
-        qd = self._joint_speed(t, q, qd) if self._rest is not None else None
-        why = self._tracking.check(q, cmd.q) if self._tracking is not None else ""
-        if why:
-            self.n_tracking_faults += not self.fault
-        elif self._rest is not None and qd is not None and self.state in (State.STOPPED, State.DONE):
-            why = self._rest.check(qd)
-            self.n_rest_faults += bool(why) and not self.fault
+    def _monitor_robot(self, t: float, cmd: Command, q: np.ndarray, checked: bool) -> Command:
+        """The tracking monitor on this cycle's measured state and command."""
+        why = self._tracking.check(q, cmd.q)
         if not why:
             return cmd
+        self.n_tracking_faults += not self.fault
         self._latch(why)
         if self.state in (State.MOVING, State.RESUMING):
             # Stop now, on the stop this cycle's check planned (or a new check, whose danger is forced).
