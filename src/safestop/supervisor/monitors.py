@@ -31,11 +31,9 @@ class TrackingMonitor:
 
     def check(self, q_measured: np.ndarray, q_command: np.ndarray) -> str:
         """'' or the reason of a tracking fault."""
-        e = np.abs(q_measured - q_command)
-        worst = float(e.max())
+        worst, j = max_abs_diff(q_measured, q_command)
         if worst <= self.limit:
             return ""
-        j = int(e.argmax())
         return (f"fail-safe: tracking error {worst * 1e3:.1f} mrad on joint {j + 1} "
                 f"(limit {self.limit * 1e3:.1f} mrad)")
 
@@ -45,89 +43,155 @@ class RestMonitor:
 
     def __init__(self, limit: float) -> None:
         self.limit = check_finite_scalar("rest_speed_limit", limit, lo=0.0, lo_open=True)
+        self._zero = np.zeros(0)
 
     def check(self, qd: np.ndarray) -> str:
-        s = np.abs(qd)
-        worst = float(s.max())
+        """'' or the reason of a rest fault."""
+        if self._zero.shape != qd.shape:
+            self._zero = np.zeros_like(qd)
+        worst, j = max_abs_diff(qd, self._zero)
         if worst <= self.limit:
             return ""
-        j = int(s.argmax())
         return (f"fail-safe: moving at rest, {worst:.3f} rad/s on joint {j + 1} "
                 f"(limit {self.limit:.3f} rad/s)")
 
 
 @njit_or_plain(cache=True)
-def _step(buf_t, buf_p, n, head, t, p, gate, count_out, max_out, line):
-    """Add one observation (time t, points p (m, 3)) to the window and refit its lines.
+def max_abs_diff(x, y):
+    """max_i |x_i - y_i| (NaN if any difference is NaN) and its index."""
+    worst = 0.0
+    j = 0
+    for i in range(x.shape[0]):
+        d = abs(x[i] - y[i])
+        if not d <= worst:  # also takes a NaN, which then stays
+            if d != d:
+                return d, i
+            worst = d
+            j = i
+    return worst, j
 
-    ``line`` holds, per point and axis, the mean and slope of the window's least-squares line
-    and, in ``line[0, 0, 2]``, its mean time (the fit of the previous cycle). A point farther
-    than ``gate`` from where its line puts it at ``t`` is an outlier: the sample is not added
-    and ``count_out`` (consecutive outliers) grows; after ``max_out`` of them in a row the
-    track has moved (a re-acquisition) and the window restarts from this sample.
 
-    Returns ``(n, head, count_out, speed, noise)``: the largest speed over the points [m/s]
-    and the largest RMS residual of a coordinate about its line [m] (the tracking noise).
+@njit_or_plain(cache=True)
+def _add(sums, buf_t, buf_p, idx, sign, t_ref, xref):
+    """Add (sign 1) or remove (sign -1) sample ``idx`` to the running sums of the window."""
+    tt = buf_t[idx] - t_ref
+    sums[0, 0, 0] += sign * tt
+    sums[0, 0, 1] += sign * tt * tt
+    m = buf_p.shape[1]
+    for i in range(m):
+        for c in range(3):
+            x = buf_p[idx, i, c] - xref[i, c]
+            sums[1 + i, c, 0] += sign * x
+            sums[1 + i, c, 1] += sign * tt * x
+            sums[1 + i, c, 2] += sign * x * x
+
+
+@njit_or_plain(cache=True)
+def _rebase(sums, buf_t, buf_p, st, xref):
+    """Recompute the sums from the buffer, relative to its oldest time and newest points."""
+    cap = buf_t.shape[0]
+    n = int(st[0])
+    head = int(st[1])
+    newest = (head - 1) % cap
+    oldest = (head - n) % cap
+    st[2] = buf_t[oldest]
+    for i in range(buf_p.shape[1]):
+        for c in range(3):
+            xref[i, c] = buf_p[newest, i, c]
+    sums[:] = 0.0
+    for k in range(n):
+        _add(sums, buf_t, buf_p, (oldest + k) % cap, 1.0, st[2], xref)
+    st[4] = 0.0
+
+
+@njit_or_plain(cache=True)
+def _step(buf_t, buf_p, sums, xref, st, t, a, b, gate, max_out):
+    """Add one observation (time t, axes a, b (m, 3)) to the window; refit its lines.
+
+    The window keeps running sums of t, t^2, x, t x and x^2 per point and axis, relative to
+    a reference time and position that are reset every ``cap`` samples (so the sums never
+    lose precision), which makes a cycle O(points) instead of O(points x samples). ``st``
+    holds (n, head, t_ref, consecutive outliers, samples since the last rebase).
+
+    A point farther than ``gate`` from where its line puts it at ``t`` is an outlier: the
+    sample is not added; after ``max_out`` of them in a row the track has moved (a
+    re-acquisition) and the window restarts from this sample.
+
+    Returns ``(speed, noise, event)``: the largest speed over the points [m/s], the largest
+    RMS residual of a coordinate about its line [m] (both -1 for an outlier) and the event
+    (0 sample added, 1 outlier, 2 window restarted).
     """
     cap = buf_t.shape[0]
-    m = p.shape[0]
+    m2 = a.shape[0]
+    m = 2 * m2
+    n = int(st[0])
+    head = int(st[1])
+    event = 0
     if n >= 3:
-        tm = line[0, 0, 2]
+        t_ref = st[2]
+        s_t = sums[0, 0, 0]
+        tm = s_t / n
+        stt = sums[0, 0, 1] - s_t * tm
         worst = 0.0
         for i in range(m):
             for c in range(3):
-                dev = abs(p[i, c] - (line[i, c, 0] + line[i, c, 1] * (t - tm)))
+                mean = sums[1 + i, c, 0] / n
+                slope = (sums[1 + i, c, 1] - s_t * mean) / stt if stt > 0.0 else 0.0
+                x = (a[i, c] if i < m2 else b[i - m2, c]) - xref[i, c]
+                dev = abs(x - (mean + slope * (t - t_ref - tm)))
                 if dev > worst:
                     worst = dev
         if worst > gate:
-            count_out += 1
-            if count_out < max_out:
-                return n, head, count_out, -1.0, -1.0
+            st[3] += 1.0
+            if st[3] < max_out:
+                return -1.0, -1.0, 1
             n = 0  # the track moved: start again from here
+            event = 2
+    st[3] = 0.0
+    if n == 0:
+        head = 0
+        st[2] = t
+        for i in range(m):
+            for c in range(3):
+                xref[i, c] = a[i, c] if i < m2 else b[i - m2, c]
+        sums[:] = 0.0
+        st[4] = 0.0
+    elif n == cap:
+        _add(sums, buf_t, buf_p, head, -1.0, st[2], xref)  # the oldest sample leaves
+        n -= 1
     buf_t[head] = t
     for i in range(m):
         for c in range(3):
-            buf_p[head, i, c] = p[i, c]
+            buf_p[head, i, c] = a[i, c] if i < m2 else b[i - m2, c]
+    _add(sums, buf_t, buf_p, head, 1.0, st[2], xref)
     head = (head + 1) % cap
-    n = min(n + 1, cap)
-    tm = 0.0
-    for k in range(n):
-        tm += buf_t[(head - 1 - k) % cap]
-    tm /= n
-    stt = 0.0
-    for k in range(n):
-        d = buf_t[(head - 1 - k) % cap] - tm
-        stt += d * d
+    n += 1
+    st[0] = n
+    st[1] = head
+    st[4] += 1.0
+    if st[4] >= cap:
+        _rebase(sums, buf_t, buf_p, st, xref)
+    s_t = sums[0, 0, 0]
+    tm = s_t / n
+    stt = sums[0, 0, 1] - s_t * tm
     best = 0.0
     noise = 0.0
     for i in range(m):
         v2 = 0.0
         for c in range(3):
-            x0 = buf_p[(head - 1) % cap, i, c]  # residuals about a nearby value: no cancellation
-            mean = 0.0
-            stp = 0.0
-            sxx = 0.0
-            for k in range(n):
-                idx = (head - 1 - k) % cap
-                x = buf_p[idx, i, c] - x0
-                mean += x
-                stp += (buf_t[idx] - tm) * x
-                sxx += x * x
-            mean /= n
-            s = stp / stt if stt > 0.0 else 0.0  # sum (t - tm) = 0: the mean drops out of stp
-            line[i, c, 0] = mean + x0
-            line[i, c, 1] = s
-            v2 += s * s
+            sx = sums[1 + i, c, 0]
+            mean = sx / n
+            slope = (sums[1 + i, c, 1] - s_t * mean) / stt if stt > 0.0 else 0.0
+            v2 += slope * slope
             if n > 2:
-                # Residual sum of squares of the fit: sum (x - mean)^2 - s^2 stt.
-                rss = max(sxx - n * mean * mean - s * s * stt, 0.0)
+                # Residual sum of squares of the fit: sum (x - mean)^2 - slope^2 stt.
+                rss = max(sums[1 + i, c, 2] - sx * mean - slope * slope * stt, 0.0)
                 r = math.sqrt(rss / (n - 2))
                 if r > noise:
                     noise = r
         if v2 > best:
             best = v2
-    line[0, 0, 2] = tm
-    return n, head, 0, math.sqrt(best), noise
+    return math.sqrt(best), noise, event
 
 
 class HumanSpeedMonitor:
@@ -141,7 +205,8 @@ class HumanSpeedMonitor:
     window's line puts it is an outlier and is left out (a single jump does not move the
     estimate); ``max_outliers`` outliers in a row mean the track itself has moved (a
     re-acquisition), and the window starts again. Until the window holds ``min_samples``
-    samples (after a start, a loss or a re-acquisition) there is no estimate (NaN).
+    samples (after a start, a loss or a re-acquisition) there is no estimate (NaN). The RMS
+    residual of the points about their lines is the measured tracking noise (:meth:`noise`).
 
     Parameters
     ----------
@@ -167,11 +232,8 @@ class HumanSpeedMonitor:
         self.min_samples = int(min_samples) if min_samples is not None else max(self.capacity // 2, 3)
         self._buf_t = np.zeros(self.capacity)
         self._buf_p: np.ndarray | None = None
-        self._n = 0
-        self._head = 0
-        self._outliers = 0
+        self._st = np.zeros(5)
         self._last_stamp = -math.inf
-        self._line: np.ndarray | None = None
         self._speed = math.nan
         self._noise = math.nan
         self.outliers = 0
@@ -179,41 +241,39 @@ class HumanSpeedMonitor:
 
     def reset(self) -> None:
         """Forget the window (after lost or bad data: the next samples start a new one)."""
-        self._n = 0
-        self._outliers = 0
+        self._st[0] = 0.0
+        self._st[3] = 0.0
 
     def update(self, a: np.ndarray, b: np.ndarray, stamp: float) -> float:
         """Add an observation (axes a, b (m, 3), its stamp); returns the estimate [m/s] or NaN."""
         if stamp > self._last_stamp:
-            p = np.concatenate((a, b))
-            if self._buf_p is None or self._buf_p.shape[1] != p.shape[0]:
-                self._buf_p = np.zeros((self.capacity, p.shape[0], 3))
-                self._line = np.zeros((p.shape[0], 3, 3))
-                self._n = 0
-            n0 = self._n
-            self._n, self._head, out, speed, noise = _step(self._buf_t, self._buf_p, self._n, self._head,
-                                                           float(stamp), p, self.gate, self._outliers,
-                                                           self.max_outliers, self._line)
-            if out > 0:
+            m = 2 * a.shape[0]
+            if self._buf_p is None or self._buf_p.shape[1] != m:
+                self._buf_p = np.zeros((self.capacity, m, 3))
+                self._sums = np.zeros((m + 1, 3, 3))
+                self._xref = np.zeros((m, 3))
+                self._st[0] = 0.0
+            speed, noise, event = _step(self._buf_t, self._buf_p, self._sums, self._xref, self._st, float(stamp),
+                                        a, b, self.gate, float(self.max_outliers))
+            if event == 1:
                 self.outliers += 1
-            elif n0 >= 3 and self._n == 1:
+            elif event == 2:
                 self.restarts += 1
             if speed >= 0.0:
                 self._speed = speed
                 self._noise = noise
-            self._outliers = out
             self._last_stamp = float(stamp)
         return self.estimate()
 
     def noise(self) -> float:
         """The tracking noise: largest RMS residual of a coordinate about its line [m] (NaN
         until ``min_samples`` samples)."""
-        if self._n < self.min_samples:
+        if self._st[0] < self.min_samples:
             return math.nan
         return self._noise
 
     def estimate(self) -> float:
         """The current speed estimate [m/s] (NaN until ``min_samples`` samples)."""
-        if self._n < self.min_samples:
+        if self._st[0] < self.min_samples:
             return math.nan
         return self._speed
