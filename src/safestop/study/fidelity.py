@@ -82,6 +82,10 @@ CELLS: tuple[Cell, ...] = (
          ("trajectory.sampler", "study.constraint_sets"), "combination"),
     Cell("combo-fmincon-weights-equal", "combination", "SQP-10 as fmincon + w1 = w0", ("stop.solver", "stop.w1"),
          "combination"),
+    Cell("combo-literal-dwell", "combination", "literal trajectories + resume dwell 0.5 s",
+         ("trajectory.sampler", "supervisor.resume_dwell"), "combination"),
+    Cell("combo-literal-franka-dwell", "combination", "literal trajectories + franka limits + resume dwell 0.5 s",
+         ("trajectory.sampler", "study.constraint_sets", "supervisor.resume_dwell"), "combination"),
 )
 
 _BY_NAME = {c.name: c for c in CELLS}
@@ -154,7 +158,7 @@ def changed_keys(name: str) -> list[str]:
 #: Rough CPU seconds of one simulation, to start the long ones first (only the order depends on it).
 _COST = {"constraints-franka": 8.0, "solver-sqp10": 12.0, "solver-sqp10-fmincon": 8.0,
          "weights-w1-above-w0": 10.0, "combo-literal-sqp10": 12.0, "combo-literal-fmincon": 8.0,
-         "combo-literal-franka": 8.0, "combo-fmincon-weights-equal": 8.0}
+         "combo-literal-franka": 8.0, "combo-fmincon-weights-equal": 8.0, "combo-literal-franka-dwell": 8.0}
 
 
 @dataclass
