@@ -547,7 +547,8 @@ class Supervisor:
 
     def _joint_speed(self, t: float, q: np.ndarray, qd: np.ndarray | None) -> np.ndarray | None:
         if qd is None and self._prev_q is not None and t > self._prev_q_t:
-            qd = (q - self._prev_q) / (t - self._prev_q_t)
+            with np.errstate(over="ignore", invalid="ignore"):  # huge jumps: an infinite speed, a fault
+                qd = (q - self._prev_q) / (t - self._prev_q_t)
         self._prev_q, self._prev_q_t = q, t
         return qd
 
