@@ -47,8 +47,8 @@ class State(str, Enum):
 
 STATE_CODES = {s: i for i, s in enumerate(State)}
 
-#: Tracking monitor threshold [rad]: 4 times the largest nominal tracking error of the study
-#: (5.0 mrad, docs/defaults.md).
+#: Tracking monitor threshold [rad]: about 3.4 times the largest nominal tracking error of the
+#: study configuration (5.8 mrad, docs/defaults.md).
 TRACKING_LIMIT = 0.02
 #: Rest monitor threshold [rad/s]: about 2.5 times the largest settling speed after a stop
 #: (docs/defaults.md).
