@@ -133,6 +133,7 @@ def test_cell_summary_ratios_are_the_paper_definitions():
     assert fidelity.PAPER_RATIOS["t_s (1)/(2)"] == pytest.approx(0.596, abs=1e-3)
     assert fidelity.PAPER_RATIOS["r_SZ (2)-(1) [m]"] == pytest.approx(0.03)
     assert math.isnan(s["infeasible cycles"])
+    assert 0.0 < s["distance"] < 0.2
     # The effect of a cell is its mean minus the reference's.
     other = pd.DataFrame(rows).assign(r_stops=lambda d: d["r_stops"] + 2)
     text = fidelity.effects_markdown({"default": pd.DataFrame(rows), "other": other})

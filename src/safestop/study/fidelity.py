@@ -307,6 +307,15 @@ def cell_summary(df: pd.DataFrame, rms: str = "monitored") -> dict[str, float]:
     out["T-TIME (1)/(2)"] = _ratio(out["t_time (1)"], out["t_time (2)"])
     out["R-STOPS (1)/(2)"] = _ratio(out["r_stops (1)"], out["r_stops (2)"])
     out["r_SZ (2)-(1) [m]"] = float(np.mean([out[f"r_sz_{i} (2)"] - out[f"r_sz_{i} (1)"] for i in range(1, 5)]))
+    # How far the whole table is from the paper's: the mean over its 14 figures of |ln(ours / paper)|
+    # (0: the same table; ln 2 = 0.69: a factor of two on average). A T-TIME that no run has (none
+    # completed) counts as a factor of ten.
+    logs = []
+    for approach, label in _APPROACHES:
+        for _, key, _ in _FIGURES:
+            ours, paper = out[f"{key} {label}"], PAPER_TABLE1[approach][key][0]
+            logs.append(abs(math.log(ours / paper)) if math.isfinite(ours) and ours > 0 else math.log(10.0))
+    out["distance"] = float(np.mean(logs))
     out["infeasible cycles"] = float(df["infeasible_cycles"].sum()) if "infeasible_cycles" in df else math.nan
     out["worst torque ratio"] = float(df["worst_torque_ratio"].max()) if "worst_torque_ratio" in df else math.nan
     out["rejected"] = float(df.drop_duplicates("seed")["rejected_trajectories"].mean()) \
@@ -336,14 +345,18 @@ def fidelity_tables(results: dict[str, pd.DataFrame], rms: str = "monitored") ->
             cells.append(_fmt(s[f"not completed {label}"], 0))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    head = ["cell", *PAPER_RATIOS, "infeasible cycles", "worst torque ratio", "rejected sets per seed"]
-    lines += [f"Between approaches, RMS over {RMS_DEFINITIONS[rms][1].split(' over ', 1)[1]}: ours / paper.", "",
+    head = ["cell", *PAPER_RATIOS, "distance to Table 1", "infeasible cycles", "worst torque ratio",
+            "rejected sets per seed"]
+    lines += [f"Between approaches, RMS over {RMS_DEFINITIONS[rms][1].split(' over ', 1)[1]}: ours / paper; the "
+              "distance to Table 1 is the mean over its 14 figures of |ln(ours / paper)| (a T-TIME no run has "
+              "counts as ln 10).", "",
               "| " + " | ".join(head) + " |", "|" + "|".join([":---"] + ["---:"] * (len(head) - 1)) + "|"]
     for name, s in summaries.items():
         cells = [f"`{name}`"]
         for key, paper in PAPER_RATIOS.items():
             cells.append(f"{_fmt(s[key], 2)} / {paper:.2f}")
-        cells += [_fmt(s["infeasible cycles"], 0), _fmt(s["worst torque ratio"], 3), _fmt(s["rejected"], 1)]
+        cells += [_fmt(s["distance"], 2), _fmt(s["infeasible cycles"], 0), _fmt(s["worst torque ratio"], 3),
+                  _fmt(s["rejected"], 1)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
