@@ -307,6 +307,7 @@ class Supervisor:
         self._v_peak, self._v_peak_t = 0.0, -math.inf
         self._noise_margin = 0.0
         self._v_note = ""
+        self._keep_braking = False
         self._prev_q: np.ndarray | None = None
         self._prev_q_t = math.nan
         self._verify_offset = 0.0
@@ -572,6 +573,10 @@ class Supervisor:
             self._verify(chk)
         if chk.fallback is not None:
             reason = f"{reason}; {chk.fallback.reason}"
+        kept = isinstance(chk.problem, TimeOptimalStopProblem) and not self.planner.name.startswith("time_optimal")
+        if kept:
+            reason = (f"{reason}; fallback kept: time-optimal braking along the path (shorter than the "
+                      f"approach's stop, since the last check with no feasible t_s)")
         v_h = self.settings.separation.human_speed
         if chk.speed > v_h * (1.0 + 1e-6):
             reason = f"{reason}; S_h at {chk.speed:.2f} m/s ({chk.speed_note}, above v_h = {v_h:g} m/s)"
@@ -582,7 +587,7 @@ class Supervisor:
         self.stop = chk.stop
         self.stops.append(chk.stop)
         self.n_stops += 1
-        if chk.fallback is not None:
+        if chk.fallback is not None or kept:
             self.fallback_stops.append(chk.stop)
         if isinstance(chk.stop, JointBrakeStop):
             self._off_path = True
@@ -729,6 +734,14 @@ class Supervisor:
                 self.n_flagged += 1
                 if self.settings.fallback == "braking":
                     fallback = self._fallback(t_star, g, gd, gdd, why="no t_s in [t_min, t_max] meets the limits")
+                    # Until the robot next rests, keep the braking law: the approach's stop may come
+                    # back far longer (its zone would jump by more than the person can be seen to move).
+                    self._keep_braking = fallback.kind == "braking" and law is self.law
+            elif self._keep_braking and not isinstance(problem, TimeOptimalStopProblem):
+                kept = TimeOptimalStopProblem(self.pd, self.planner.constraints, t_star, g, gd, gdd,
+                                              t_max=self.solver.settings.t_max)
+                if kept.fallback is None and kept.t_opt < t_s:
+                    problem, t_s = kept, kept.t_opt
         if getattr(problem, "fallback", None) is not None:
             self.n_fallbacks += 1
         self._n_checks += 1
@@ -811,6 +824,7 @@ class Supervisor:
         return t_s, flagged, ""
 
     def _enter_stopped(self) -> None:
+        self._keep_braking = False
         self.state = State.STOPPED
         self._rest_q = self.stop.final_configuration
         self._rest_gamma = self.stop.resume_gamma
