@@ -302,3 +302,41 @@ def test_the_time_optimal_re_check_rejects_a_t_s_below_the_braking_law(panda, pa
     p.braking._a[:] *= 3.0
     p._step_violation = None
     assert not p.is_feasible(t_opt)
+
+
+class _FlagFirst:
+    """A solver whose first answer is 'no feasible t_s' (flagged), then the exact solver's."""
+
+    def __init__(self):
+        self.inner = ExactSolver()
+        self.settings = self.inner.settings
+        self.name = "flag-first"
+        self.calls = 0
+
+    def solve(self, problem, t_prev, hint=None):
+        self.calls += 1
+        res = self.inner.solve(problem, t_prev, hint)
+        if self.calls == 1:
+            from dataclasses import replace
+
+            return replace(res, t_s=self.settings.t_max, flagged=True, feasible=False)
+        return res
+
+
+def test_after_a_fallback_the_braking_law_is_kept_until_the_robot_rests(panda, path_dynamics):
+    cs = constraint_set("paper", panda)
+    sup = Supervisor(path_dynamics, make_planner("path_consistent", path_dynamics, cs), _FlagFirst(),
+                     SupervisorSettings(start_stopped=False, verified_stops=False), t0=0.3)
+    out = sup.update(0.3, _far(0.3))
+    assert out.diagnostics.solver_flagged and out.diagnostics.fallback == "braking"
+    outs = [sup.update(0.3 + k * 1e-3, _far(0.3 + k * 1e-3)) for k in range(1, 50)]
+    assert all(o.diagnostics.state is State.MOVING for o in outs)
+    assert isinstance(sup._last.problem, TimeOptimalStopProblem)  # kept: shorter than the cubic
+    assert outs[-1].diagnostics.t_s == pytest.approx(sup._last.problem.t_opt)
+    outs = [sup.update(0.35 + k * 1e-3, _near(0.35 + k * 1e-3)) for k in range(0, 400)]
+    assert "fallback kept: time-optimal braking" in outs[0].diagnostics.reason
+    assert State.STOPPED in [o.diagnostics.state for o in outs]
+    assert sup.fallback_stops[-1] is sup.stops[-1]
+    # At rest, the approach's own stop again.
+    outs = [sup.update(0.75 + k * 1e-3, _far(0.75 + k * 1e-3)) for k in range(0, 50)]
+    assert not isinstance(sup._last.problem, TimeOptimalStopProblem)
