@@ -10,6 +10,11 @@ for the resume law.
 
 States: ``moving`` (nominal law), ``reacting`` (t_r between detection and t*),
 ``stopping``, ``stopped``, ``resuming`` (the resume blend), ``done`` (gamma = 1 reached).
+
+The library's supervisor (the default :class:`SupervisorSettings`) also watches the assumptions
+that faults break (:mod:`safestop.supervisor.monitors`), plans a fallback that meets the limits
+when no t_s does (:mod:`safestop.stops.fallback`) and verifies every executed stop densely;
+:meth:`SupervisorSettings.paper` is the paper's behaviour, which the study configuration sets.
 """
 
 from __future__ import annotations
@@ -257,8 +262,17 @@ class Supervisor:
         Time of the first cycle, when the nominal law starts at gamma = 0.
     start_stopped
         Start at rest at gamma = 0 behind the resume check (the robot moves only once a check
-        passes), instead of on the nominal law at ``t0`` (the paper's study). Use it for tasks
-        that begin while a person may already be close.
+        passes), instead of on the nominal law at ``t0`` (the paper's study). ``None`` (default):
+        ``settings.start_stopped``, true for the library's :class:`SupervisorSettings` and false
+        for :meth:`SupervisorSettings.paper`.
+
+    Notes
+    -----
+    The library's defaults are the safe ones (docs/method.md, "Fallback chain", "Verified
+    stops", "Monitors"): the fallback chain when no t_s passes, executed stops refined until
+    the dense check passes, the tracking, rest and human-speed monitors, and the start at rest.
+    A tracking or rest fault, or a stop off the path, latches :attr:`fault` until
+    :meth:`reset_faults`.
     """
 
     def __init__(self, pd: PathDynamics, planner: StopPlanner, solver: ExactSolver | SQPSolver,
