@@ -541,10 +541,13 @@ class Supervisor:
             self._v_note = "the monitored maximum (no speed estimate)"
             return ""
         stamp = float(human.stamp)
-        est = mon.update(np.asarray(human.a, dtype=float), np.asarray(human.b, dtype=float), stamp)
+        a, b = human.a, human.b
+        if not (type(a) is np.ndarray and a.dtype == np.float64 and type(b) is np.ndarray and b.dtype == np.float64):
+            a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        est = mon.update(a, b, stamp)
         self.human_speed = est
         v_max = self.settings.human_speed_max
-        noise = mon.noise()
+        noise = mon._noise if est == est else math.nan  # the window's noise, with its estimate
         self._noise_margin = self.settings.human_noise_factor * noise if noise == noise else 0.0
         self._v_note = "observed"
         if not est <= v_max:  # NaN: no estimate yet
