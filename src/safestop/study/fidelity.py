@@ -72,6 +72,7 @@ CELLS: tuple[Cell, ...] = (
     Cell("resume-hysteresis", "resume rule", "hysteresis xi = 0.02 m", ("supervisor.resume_hysteresis",)),
     Cell("resume-dwell", "resume rule", "dwell 0.5 s", ("supervisor.resume_dwell",)),
     Cell("tool-hand", "robot", "Franka Hand mass mounted", ("robot.hand_inertia",)),
+    Cell("ssl-fitted", "robot SSLs", "r_v fitted to Franka's collision meshes", ("robot.ssl_radii",)),
     Cell("human-distance-surface", "human path", "0.50 m to the person's surface (axis at 0.70 m)",
          ("human.x_path",)),
     Cell("combo-literal-fmincon", "combination", "literal trajectories + SQP-10 as fmincon",
