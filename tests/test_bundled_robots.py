@@ -190,3 +190,28 @@ def test_a_robot_the_compiled_chain_cannot_hold_falls_back_to_pinocchio(tmp_path
     with pytest.raises(ValueError, match="only revolute joints"):
         SerialChain.from_robot(robot)
     assert default_chain(robot) is None
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_the_bench_is_the_surface_the_base_is_mounted_on(name):
+    # No SSL point of a URDF arm need be fixed to its base: the bench must still be at the
+    # base's height, not at the floor.
+    robot = load_robot(name)
+    assert robot.bench_height() == pytest.approx(description(name).description.base.position[2], abs=1e-12)
+    moved = load_robot(name, base_position=(0.0, 0.0, 0.5))
+    assert moved.bench_height() == pytest.approx(0.5, abs=1e-12)
+
+
+def test_ur5_random_trajectories_stay_above_the_bench():
+    from safestop.paths.random_trajectory import RandomTrajectoryGenerator
+    from safestop.robot.kinematics import frame_points
+
+    robot = load_robot("ur5")
+    gen = RandomTrajectoryGenerator(robot, robot.ready, bench_clearance=0.05)
+    data = robot.create_data()
+    for seed in range(2):
+        path = gen.sample(seed).path
+        z = np.array([frame_points(robot, data, path.q(g))[:, 2] for g in np.linspace(0.0, 1.0, 401)])
+        # SSL 1 starts at the base, on joint 1's vertical axis: on the bench, never below it.
+        assert z[:, 0] == pytest.approx(robot.bench_height(), abs=1e-9)
+        assert z[:, 1:].min() >= robot.bench_height() + 0.05 - 1e-3

@@ -96,15 +96,19 @@ class RandomTrajectoryGenerator:
         self.samples = int(check_samples_per_segment)
         self.max_draws = int(max_draws)
         self._data = robot.create_data()
-        model = robot.pin_model
-        # Points fixed to the base (parent joint 0) cannot move below the bench; the base
-        # origin itself lies on the bench plane.
-        frames = [model.frames[int(f)] for f in robot.point_frame_ids]
-        self._moving = np.array([f.parentJoint != 0 for f in frames])
-        fixed_z = [f.placement.translation[2] for f in frames if f.parentJoint == 0]
-        # Without a fixed point in the SSL table, the bench is the world plane z = 0.
-        self._base_z = float(min(fixed_z)) if fixed_z else 0.0
+        # The bench is the surface the base is mounted on. Points whose height no joint can
+        # change (fixed to the base, or on the vertical axis of joint 1, as a UR5's SSL 1 starts
+        # at the base) sit on or above it by construction: only the others are tested.
+        self._moving = self._height_varies(robot)
+        self._base_z = robot.bench_height()
         self.batch = 4096
+
+    def _height_varies(self, robot: RobotModel) -> np.ndarray:
+        """Which point frames change height with the joints (over a fixed set of poses)."""
+        rng = np.random.default_rng(0)  # a fixed probe, independent of the study's seeds
+        lo, hi = robot.limits.q_min, robot.limits.q_max
+        z = np.array([frame_points(robot, self._data, rng.uniform(lo, hi))[:, 2] for _ in range(16)])
+        return np.ptp(z, axis=0) > 1e-9
 
     def _velocity_ok(self, pts: np.ndarray) -> np.ndarray:
         """Which of a batch of point sets (B, K, n) keep every peak joint speed in its limit."""

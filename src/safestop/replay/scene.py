@@ -198,14 +198,8 @@ def _round(x: np.ndarray, decimals: int) -> list:
 
 
 def bench_height(robot) -> float:
-    """z of the bench plane: the lowest point frame fixed to the base (z = 0 without one).
-
-    The same reading as the trajectory generator's bench test.
-    """
-    model = robot.pin_model
-    fixed = [model.frames[int(f)].placement.translation[2] for f in robot.point_frame_ids
-             if model.frames[int(f)].parentJoint == 0]
-    return float(min(fixed)) if fixed else 0.0
+    """z of the bench plane: the surface the robot is mounted on (the trajectory generator's bench)."""
+    return robot.bench_height()
 
 
 def _state_names(codes: np.ndarray) -> list[str]:

@@ -483,6 +483,9 @@ def build_robot(loaded: LoadedDescription, *, base_position: tuple[float, float,
         limits = _limits(loaded, model, defaults)
         fmodel = _friction(loaded, model.nq, np.array(model.damping), np.array(model.friction))
         robot = _assemble(loaded, model, limits, fmodel, radii)
+        # The bench is the surface the base is mounted on (no SSL point of a URDF arm need be
+        # fixed to its base).
+        robot.bench_z = float(base_pos[2])
     _check_ready(loaded, robot)
     return robot
 

@@ -94,6 +94,10 @@ class RobotModel:
         The ready pose where nominal trajectories start [rad], if the description has one.
     description
         The :class:`~safestop.robot.description.LoadedDescription` it was built from, if any.
+    bench_z
+        World z of the surface the robot is mounted on [m]: the z of its base placement. The
+        trajectory generator's bench test and the replay's bench plane use it. ``None`` (a
+        model built by hand): the lowest SSL point fixed to the base, else the plane z = 0.
     """
 
     pin_model: pin.Model
@@ -104,6 +108,7 @@ class RobotModel:
     tcp_frame: str = "tcp"
     ready: np.ndarray | None = None
     description: object | None = field(default=None, repr=False, compare=False)
+    bench_z: float | None = None
     _frame_ids: np.ndarray = field(init=False, repr=False)
     _point_frames: tuple[str, ...] = field(init=False, repr=False)
     _ssl_index: np.ndarray = field(init=False, repr=False)
@@ -180,6 +185,15 @@ class RobotModel:
     @property
     def tcp_point_index(self) -> int:
         return self._point_frames.index(self.tcp_frame)
+
+    def bench_height(self) -> float:
+        """World z of the bench plane [m] (see ``bench_z``)."""
+        if self.bench_z is not None:
+            return float(self.bench_z)
+        model = self.pin_model
+        fixed = [model.frames[int(f)].placement.translation[2] for f in self.point_frame_ids
+                 if model.frames[int(f)].parentJoint == 0]
+        return float(min(fixed)) if fixed else 0.0
 
     def create_data(self) -> pin.Data:
         """A fresh Pinocchio workspace for this model."""

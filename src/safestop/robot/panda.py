@@ -145,4 +145,5 @@ def build_panda(
         phi2=np.array(fr["phi2"]),
         phi3=np.array(fr["phi3"]),
     )
-    return RobotModel(model, limits, fmodel, tuple(ssls), name="panda", tcp_frame="tcp")
+    return RobotModel(model, limits, fmodel, tuple(ssls), name="panda", tcp_frame="tcp",
+                      bench_z=float(base_position[2]))
