@@ -18,12 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from safestop.robot.dynamics import rnea_many
-from safestop.robot.kinematics import end_cap_speed, frame_points_and_velocities
 from safestop.robot.model import RobotModel
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.path_consistent import _instants
-from safestop.stops.quintic import simpson
+from safestop.stops.quintic import swept_distance
 
 
 class JointBrakeStop(Stop):
@@ -68,18 +67,7 @@ class JointBrakeStop(Stop):
     def stopping_distance(self) -> np.ndarray:
         if self.t_s <= 0.0:
             return np.zeros(self.robot.n_ssl)
-        t = self.t_start + np.linspace(0.0, self.t_s, self.n_distance)
-        q, qd, _ = self.joint_state(t)
-        if self.chain is not None:
-            pos, vel = self.chain.point_kinematics(np.ascontiguousarray(q), np.ascontiguousarray(qd))
-            speeds = end_cap_speed(self.robot, pos, vel)
-        else:
-            data = self.robot.create_data()
-            speeds = np.empty((t.size, self.robot.n_ssl))
-            for k in range(t.size):
-                pos, vel = frame_points_and_velocities(self.robot, data, q[k], qd[k])
-                speeds[k] = end_cap_speed(self.robot, pos, vel)
-        return simpson(speeds, self.t_s)
+        return swept_distance(self, self.robot, self.chain)
 
     @property
     def final_configuration(self) -> np.ndarray:

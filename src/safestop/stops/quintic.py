@@ -110,19 +110,7 @@ class QuinticStop(Stop):
         if self.chain is not None and _quintic_kernel.stopping_distance is not None:
             return _quintic_kernel.stopping_distance(self.chain, self.robot.ssl_point_index, self.robot.ssl_radii,
                                                      self.q0, self.qd0, self.qdd0, self.t_s, self.n_distance)
-        t = self.t_start + np.linspace(0.0, self.t_s, self.n_distance)
-        q, qd, _ = self.joint_state(t)
-        if self.chain is not None:
-            # One compiled call for all instants (same point frames, same order).
-            pos, vel = self.chain.point_kinematics(q, qd)
-            speeds = end_cap_speed(self.robot, pos, vel)
-        else:
-            speeds = np.empty((t.size, self.robot.n_ssl))
-            data = self.robot.create_data()
-            for k in range(t.size):
-                pos, vel = frame_points_and_velocities(self.robot, data, q[k], qd[k])
-                speeds[k] = end_cap_speed(self.robot, pos, vel)
-        return simpson(speeds, self.t_s)
+        return swept_distance(self, self.robot, self.chain)
 
     @property
     def final_configuration(self) -> np.ndarray:
@@ -135,6 +123,24 @@ class QuinticStop(Stop):
     @property
     def resume_gamma(self) -> float:
         return self.gamma_at_start
+
+
+def swept_distance(stop: Stop, robot: RobotModel, chain) -> np.ndarray:
+    """S_s of eq. (3) for a joint-space stop: Simpson's rule over the end-cap speeds of eq. (8)
+    at ``stop.n_distance`` instants of ``stop.joint_state``, shape (n_ssl,)."""
+    t = stop.t_start + np.linspace(0.0, stop.t_s, stop.n_distance)
+    q, qd, _ = stop.joint_state(t)
+    if chain is not None:
+        # One compiled call for all instants (same point frames, same order).
+        pos, vel = chain.point_kinematics(np.ascontiguousarray(q), np.ascontiguousarray(qd))
+        speeds = end_cap_speed(robot, pos, vel)
+    else:
+        speeds = np.empty((t.size, robot.n_ssl))
+        data = robot.create_data()
+        for k in range(t.size):
+            pos, vel = frame_points_and_velocities(robot, data, q[k], qd[k])
+            speeds[k] = end_cap_speed(robot, pos, vel)
+    return simpson(speeds, stop.t_s)
 
 
 def simpson(values: np.ndarray, length: float) -> np.ndarray:
