@@ -114,7 +114,8 @@ def test_the_panda_default_gives_the_stored_study_numbers(tmp_path):
     descriptions existed (tests/data/panda_study_3seeds.json, written by the code as it was)."""
     stored = json.loads((DATA / "panda_study_3seeds.json").read_text())
     want = [("path_consistent", "paper"), ("quintic", "paper")]  # the file also holds franka and (3)
-    rows = _study(tmp_path, {}, 3, ("path_consistent", "quintic"), ("paper",))
+    # The reference path (Pinocchio's plant), the code the numbers came from.
+    rows = _study(tmp_path, {"simulation": {"cycle": "reference"}}, 3, ("path_consistent", "quintic"), ("paper",))
     got = {(r["seed"], r["approach"], r["constraints"]): r for r in rows}
     checked = 0
     for ref in stored:

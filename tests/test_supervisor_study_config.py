@@ -4,7 +4,9 @@
 both constraint sets, computed with ``default_config()`` before the library got its safe
 supervisor defaults (fallback chain, verified stops, monitors, start at rest). The study
 configuration sets the paper's behaviour explicitly, so the same runs must give the same
-numbers.
+numbers. They run on the reference path (``simulation.cycle: reference``: every cycle through
+``Supervisor.update``, Pinocchio's plant), the code the rows came from; the compiled cycle is
+compared with it in tests/test_compiled_cycle.py.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ def test_the_study_configuration_sets_the_papers_behaviour():
 @pytest.fixture(scope="module")
 def cfg_json():
     cfg = default_config()
+    cfg = cfg.model_copy(update={"simulation": cfg.simulation.model_copy(update={"cycle": "reference"})})
     return json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
 
 

@@ -330,6 +330,10 @@ class SimulationConfig(_Strict):
     kd: float = Field(80.0, gt=0)
     verify_stops: bool = True
     optimal_reference_every: int = Field(10, ge=0)
+    #: ``compiled``: the uneventful cycles in the compiled loop, the plant and controller compiled
+    #: (where the run allows it); ``reference``: every cycle through ``Supervisor.update``, with
+    #: Pinocchio's plant and controller (docs/performance.md, "The compiled cycle").
+    cycle: Literal["compiled", "reference"] = "compiled"
 
 
 _APPROACH_ALIASES = {"1": "path_consistent", "2": "quintic", "3": "time_optimal", "3s": "time_optimal_smooth",

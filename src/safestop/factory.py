@@ -77,7 +77,9 @@ def make_options(cfg: Config) -> SimulationOptions:
     s = cfg.simulation
     return SimulationOptions(time_cap=s.time_cap, ideal_tracking=s.ideal_tracking,
                              gains=ControllerGains(s.kp, s.kd), verify_stops=s.verify_stops,
-                             optimal_reference_every=s.optimal_reference_every)
+                             optimal_reference_every=s.optimal_reference_every,
+                             compiled=None if s.cycle == "compiled" else False,
+                             plant_kernels=None if s.cycle == "compiled" else False)
 
 
 def make_supervisor(robot: RobotModel | str, path, constraints: str | ConstraintSet = "paper", *,

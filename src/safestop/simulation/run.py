@@ -20,6 +20,7 @@ from safestop.paths.path_dynamics import PathDynamics
 from safestop.paths.quintic_path import QuinticPath
 from safestop.robot.dynamics import rnea
 from safestop.robot.model import RobotModel
+from safestop.simulation import compiled_cycle as cc
 from safestop.simulation.plant import ComputedTorqueController, ControllerGains, Plant
 from safestop.stops.constraints import ConstraintSet
 from safestop.stops.planners import default_chain, make_planner
@@ -90,6 +91,20 @@ class SimulationOptions:
         Optional callable (t, q) -> q: what the supervisor measures instead of the plant's q
         (fault injection: an offset or a wrong joint reading); the controller and the contacts
         use the true q.
+    compiled
+        Run the cycles in which the supervisor takes no decision in the compiled loop of
+        :mod:`safestop.simulation.compiled_cycle` (with the compiled plant and controller), and
+        every other cycle through ``Supervisor.update``. None (default): when the run allows it
+        (the summary's ``cycle_path`` says which path ran, and why); False: the reference path,
+        every cycle through ``Supervisor.update``; True: as None, but a run that cannot use it
+        raises.
+    plant_kernels
+        Step the plant and the controller with the compiled kernels of
+        :mod:`safestop.robot.forward_dynamics` (None: with the compiled loop, or when
+        ``compiled`` is None and they are available) or with Pinocchio (False; the reference
+        path is ``compiled=False, plant_kernels=False``). The two agree to round-off per step;
+        over a run they drift apart to about 1e-3 rad, because the regularised Coulomb
+        friction makes the plant chaotic near rest (docs/performance.md).
     """
 
     time_cap: float = 120.0
@@ -101,6 +116,8 @@ class SimulationOptions:
     optimal_reference_every: int = 10
     drive_limit: Callable[[float], np.ndarray] | None = None
     measurement_filter: Callable[[float, np.ndarray], np.ndarray] | None = None
+    compiled: bool | None = None
+    plant_kernels: bool | None = None
 
 
 @dataclass
@@ -186,113 +203,152 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     n_max = int(round(options.time_cap / dt)) + 1
     q0 = path.q(0.0)
     plant_robot = options.plant_robot or robot
-    plant = Plant(plant_robot, q0)
-    ctrl = ComputedTorqueController(robot, options.gains)
+    use_kernels = options.plant_kernels if options.plant_kernels is not None else options.compiled is not False
+    plant = Plant(plant_robot, q0, kernel=None if use_kernels else False)
+    ctrl = ComputedTorqueController(robot, options.gains, kernel=None if use_kernels else False)
     data = robot.create_data()
     r_v = robot.ssl_radii
     ssl_index = np.ascontiguousarray(robot.ssl_point_index, dtype=np.int64)
     ns = robot.n_ssl
+    nq = robot.nq
 
     rec = options.record
-    cols: dict[str, list] = {k: [] for k in (
-        "t", "state", "reason", "gamma", "t_s", "s_h", "margin", "distance", "clearance", "flagged", "solve_us")}
-    arr: dict[str, list] = {k: [] for k in ("q", "qd", "q_ref", "qd_ref", "tau", "r_sz", "human_pose")}
-    sat_count = 0
-    sat_cycles = 0
-    max_track = 0.0
-    min_clear_moving = math.inf
-    contacts = 0
-    ts_moving: list[float] = []
-    rsz_moving: list[np.ndarray] = []
-    # The other readings of the paper's "RMS ... of each simulation" (docs/fidelity.md): the
-    # t_s and r_SZ of each executed stop when it is triggered, and those of every cycle.
+    # Per-cycle columns, written by the Python cycle and by the compiled loop alike (the
+    # summary below is computed from them, the same way for both).
+    columns = np.full((n_max, cc.N_CYC), np.nan)
+    rsz_rows = np.full((n_max, ns), np.nan)
+    reasons: list[str] = [""] * n_max
+    solve_us = np.full(n_max, np.nan) if rec else None
+    record = tuple(np.zeros((n_max, n)) for n in (nq, nq, nq, nq, nq, ns)) if rec else None
     ts_stops: list[float] = []
     rsz_stops: list[np.ndarray] = []
-    ts_all: list[float] = []
-    rsz_all: list[np.ndarray] = []
     solve_times: list[float] = []
-    done_t = math.nan
     stop_reasons: dict[str, int] = {}
-    fail_safe_cycles = 0
-    max_rest_speed = 0.0
     rest_monitor = sup.settings.rest_speed_limit is not None
-    prev_state = sup.state
-    has_pose = hasattr(human, "pose")
     table = _HumanTable(human, dt)
-    for k in range(n_max):
-        t = k * dt
+
+    why_not = cc.unsupported_reason(sup, options, plant, ctrl) if options.compiled is not False else "off"
+    if not why_not and use_kernels is False:
+        why_not = "plant_kernels is False (the compiled loop steps the compiled plant)"
+    if why_not and options.compiled:
+        raise ValueError(f"SimulationOptions.compiled is True, but this run cannot use the compiled cycle: {why_not}")
+    loop = None
+    if not why_not:
+        rows = (table.a, table.b, table.radius) if (table.n and human_filter is None) else None
+        loop = cc.CompiledCycle(sup, plant, ctrl, pd, constraints, rows, columns, rsz_rows, record, options)
+    # With a compiled loop and data that is not a table, the observations (filtered) and the
+    # drive limits are prepared a chunk ahead, in cycle order: the same calls as one per cycle.
+    chunk0, chunk_end = 0, 0
+    chunk_seen: list = []
+    chunk_drive: np.ndarray | None = None
+    prepare = loop is not None and (rows is None or options.drive_limit is not None)
+
+    def observe(k: int, t: float):
         h_a, h_b, h_r = table.at(k, t)
         obs = HumanObservation(h_a, h_b, h_r, t)
-        seen = human_filter(t, obs) if human_filter is not None else obs
+        return (h_a, h_b, h_r), (human_filter(t, obs) if human_filter is not None else obs)
+
+    def prepare_chunk(k: int) -> None:
+        nonlocal chunk0, chunk_end, chunk_seen, chunk_drive
+        chunk0, chunk_end = k, min(k + cc.CHUNK, n_max)
+        n = chunk_end - k
+        chunk_seen = [observe(i, i * dt) for i in range(k, chunk_end)]
+        drive = None
+        if options.drive_limit is not None:
+            chunk_drive = np.array([np.asarray(options.drive_limit(i * dt), dtype=float) for i in range(k, chunk_end)])
+            drive = np.ascontiguousarray(chunk_drive.reshape(n, nq))
+        a = b = r = stamp = ok = None
+        if rows is None:
+            m = len(chunk_seen[0][0][2])
+            a, b, r = np.zeros((n, m, 3)), np.zeros((n, m, 3)), np.zeros((n, m))
+            stamp, ok = np.zeros(n), np.zeros(n, dtype=np.bool_)
+            for i, (_, seen) in enumerate(chunk_seen):
+                t_i = (k + i) * dt
+                if seen is not None and not sup._human_problem(t_i, seen):
+                    sa, sb, sr = (np.asarray(x, dtype=float) for x in (seen.a, seen.b, seen.radius))
+                    if sa.shape == (m, 3):
+                        a[i], b[i], r[i], stamp[i], ok[i] = sa, sb, sr, float(seen.stamp), True
+        loop.set_chunk(k, a, b, r, stamp, ok, drive)
+
+    prev = [sup.state]
+
+    def python_cycle(k: int) -> bool:
+        """One cycle through Supervisor.update (the reference path); True when done."""
+        t = k * dt
+        if prepare:
+            (h_a, h_b, h_r), seen = chunk_seen[k - chunk0]
+        else:
+            (h_a, h_b, h_r), seen = observe(k, t)
         q_meas = plant.q if options.measurement_filter is None else options.measurement_filter(t, plant.q)
         # The rest monitor reads the measured joint speed (the plant's).
         out = sup.update(t, seen, q_meas, plant.qd if rest_monitor else None)
         cmd, dg = out.command, out.diagnostics
-        if dg.state in _HALTING and prev_state in _ON_LAW:
+        if dg.state in _HALTING and prev[0] in _ON_LAW:
             key = reason_key(dg.reason)
             stop_reasons[key] = stop_reasons.get(key, 0) + 1
             ts_stops.append(dg.t_s)
             rsz_stops.append(dg.r_sz)
-        ts_all.append(dg.t_s)
-        rsz_all.append(dg.r_sz)
-        prev_state = dg.state
-        if dg.reason.startswith("fail-safe"):
-            fail_safe_cycles += 1
+        prev[0] = dg.state
+        reasons[k] = dg.reason
         if options.drive_limit is not None:
-            ctrl.tau_max = np.asarray(options.drive_limit(t), dtype=float)
+            ctrl.tau_max = (np.ascontiguousarray(chunk_drive[k - chunk0]) if prepare
+                            else np.asarray(options.drive_limit(t), dtype=float))
         if options.ideal_tracking:
             plant.q, plant.qd = cmd.q.copy(), cmd.qd.copy()
             tau = rnea(robot, data, cmd.q, cmd.qd, cmd.qdd)
             sat = np.abs(tau) > robot.limits.tau_max
         else:
             tau, sat = ctrl.torque(plant.q, plant.qd, cmd.q, cmd.qd, cmd.qdd)
-        if sat.any():
-            sat_count += int(sat.sum())
-            sat_cycles += 1
-        track = float(np.abs(cmd.q - plant.q).max())
-        max_track = max(max_track, track)
         # True clearance between the robot's and the person's SSL surfaces (the supervisor's
         # forward kinematics at the measured q is reused: same configuration, same points).
-        clear = closest_pair(sup.robot_points(plant.q), ssl_index, h_a, h_b, r_v, h_r)[0]
-        speed = float(np.abs(plant.qd).max())
-        moving = dg.state in MOVING_STATES and speed > 1e-6
-        if dg.state in _AT_REST:
-            max_rest_speed = max(max_rest_speed, speed)
-        if moving:
-            min_clear_moving = min(min_clear_moving, clear)
-            if clear < 0:
-                contacts += 1
-        if dg.checked and dg.state in (State.MOVING, State.RESUMING):
-            ts_moving.append(dg.t_s)
-            rsz_moving.append(dg.r_sz)
+        row = columns[k]
+        row[cc.C_CLEAR] = closest_pair(sup.robot_points(plant.q), ssl_index, h_a, h_b, r_v, h_r)[0]
+        row[cc.C_STATE] = STATE_CODES[dg.state]
+        row[cc.C_TS] = dg.t_s
+        row[cc.C_CHECKED] = 1.0 if dg.checked else 0.0
+        row[cc.C_SPEED] = float(np.abs(plant.qd).max())
+        row[cc.C_NSAT] = int(sat.sum())
+        row[cc.C_TRACK] = float(np.abs(cmd.q - plant.q).max())
+        row[cc.C_GAMMA] = cmd.gamma
+        row[cc.C_SH] = dg.s_h
+        row[cc.C_MARGIN] = dg.margin
+        row[cc.C_DIST] = dg.distance
+        row[cc.C_FLAGGED] = 1.0 if dg.solver_flagged else 0.0
+        rsz_rows[k] = dg.r_sz
         if dg.checked:
             solve_times.append(dg.solve_seconds)
         if rec:
-            cols["t"].append(t)
-            cols["state"].append(STATE_CODES[dg.state])
-            cols["reason"].append(dg.reason)
-            cols["gamma"].append(cmd.gamma)
-            cols["t_s"].append(dg.t_s)
-            cols["s_h"].append(dg.s_h)
-            cols["margin"].append(dg.margin)
-            cols["distance"].append(dg.distance)
-            cols["clearance"].append(clear)
-            cols["flagged"].append(dg.solver_flagged)
-            cols["solve_us"].append(dg.solve_seconds * 1e6)
-            arr["q"].append(plant.q.copy())
-            arr["qd"].append(plant.qd.copy())
-            arr["q_ref"].append(cmd.q)
-            arr["qd_ref"].append(cmd.qd)
-            arr["tau"].append(tau)
-            arr["r_sz"].append(dg.r_sz)
-            arr["human_pose"].append(human.pose(t) if has_pose else (math.nan,) * 3)
+            solve_us[k] = dg.solve_seconds * 1e6
+            for arr_k, v in zip(record, (plant.q, plant.qd, cmd.q, cmd.qd, tau, dg.r_sz)):
+                arr_k[k] = v
         if dg.state is State.DONE:
-            done_t = t
-            break
+            return True
         if not options.ideal_tracking:
             plant.step(tau, dt)
-    wall = time.perf_counter() - wall0
+        return False
 
+    k = 0
+    compiled_cycles = 0
+    done = False
+    while k < n_max and not done:
+        if prepare and k >= chunk_end:
+            prepare_chunk(k)
+        if loop is not None and loop.ready():
+            # Up to the next sampled cycle, the chunk's end or the cap.
+            k_end = min(k + cc.SAMPLE_EVERY, chunk_end if prepare else n_max, n_max)
+            k1, _ = loop.run(k, k_end)
+            if k1 > k:
+                if sup.reason:
+                    reasons[k:k1] = [sup.reason] * (k1 - k)
+                compiled_cycles += k1 - k
+                k = k1
+                continue
+        done = python_cycle(k)
+        k += 1
+    k -= 1  # the last cycle that ran
+    n_run = k + 1
+    wall = time.perf_counter() - wall0
+    done_t = k * dt if done else math.nan
     # Verify every executed stop against the planning model at 0.1 ms.
     worst_ratio = 0.0
     worst_dev_j = 0.0
@@ -309,9 +365,30 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
             worst_dev_j = max(worst_dev_j, v.path_deviation_joint)
             worst_dev_c = max(worst_dev_c, v.path_deviation_tcp)
             worst_jump = max(worst_jump, v.start_jump)
-    rsz = np.array(rsz_moving) if rsz_moving else np.full((1, ns), np.nan)
+    cols_run = columns[:n_run]
+    states = cols_run[:, cc.C_STATE].astype(np.int64)
+    codes = {st: STATE_CODES[st] for st in State}
+    moving_code = np.isin(states, [codes[st] for st in MOVING_STATES])
+    on_law = np.isin(states, [codes[State.MOVING], codes[State.RESUMING]])
+    at_rest = np.isin(states, [codes[st] for st in _AT_REST])
+    speed = cols_run[:, cc.C_SPEED]
+    clear = cols_run[:, cc.C_CLEAR]
+    moving = moving_code & (speed > 1e-6)
+    checked = cols_run[:, cc.C_CHECKED] == 1.0
+    ts_col = cols_run[:, cc.C_TS]
+    nsat = cols_run[:, cc.C_NSAT]
+    sat_count = int(nsat.sum())
+    sat_cycles = int(np.count_nonzero(nsat > 0))
+    max_track = float(max(0.0, cols_run[:, cc.C_TRACK].max()))
+    min_clear_moving = float(clear[moving].min()) if moving.any() else math.inf
+    contacts = int(np.count_nonzero(clear[moving] < 0))
+    max_rest_speed = float(max(0.0, speed[at_rest].max())) if at_rest.any() else 0.0
+    fail_safe_cycles = sum(1 for r in reasons[:n_run] if r.startswith("fail-safe"))
+    sel = checked & on_law
+    ts_moving = ts_col[sel]
+    rsz = rsz_rows[:n_run][sel] if sel.any() else np.full((1, ns), np.nan)
     rsz_s = np.array(rsz_stops) if rsz_stops else np.full((1, ns), np.nan)
-    rsz_a = np.array(rsz_all) if rsz_all else np.full((1, ns), np.nan)
+    rsz_a = rsz_rows[:n_run] if n_run else np.full((1, ns), np.nan)
     summary = {
         "approach": planner.name,
         "constraints": constraints.name,
@@ -319,11 +396,11 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "completed": bool(math.isfinite(done_t)),
         "t_time": float(done_t) if math.isfinite(done_t) else float("nan"),
         "r_stops": int(sup.n_stops),
-        "rms_t_s": _rms(np.array(ts_moving)),
+        "rms_t_s": _rms(ts_moving),
         **{f"rms_r_sz_{i + 1}": _rms(rsz[:, i]) for i in range(ns)},
         "rms_t_s_stops": _rms(np.array(ts_stops)),
         **{f"rms_r_sz_{i + 1}_stops": _rms(rsz_s[:, i]) for i in range(ns)},
-        "rms_t_s_all": _rms(np.array(ts_all)),
+        "rms_t_s_all": _rms(ts_col),
         **{f"rms_r_sz_{i + 1}_all": _rms(rsz_a[:, i]) for i in range(ns)},
         "min_clearance_moving": float(min_clear_moving),
         "contacts_moving": int(contacts),
@@ -345,14 +422,32 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "solver_faults": int(getattr(sup, "n_solver_faults", 0)),
         "max_rest_speed": float(max_rest_speed),
         **_supervisor_counters(sup, robot, constraints, path, chain, options.verify_stops),
-        "cycles": int(k + 1),
+        "cycles": int(n_run),
+        "compiled_cycles": int(compiled_cycles),
+        "cycle_path": "compiled" if loop is not None else f"reference ({why_not})",
         "wall_seconds": float(wall),
         "verify_seconds": float(time.perf_counter() - wall0 - wall),
     }
     series: dict[str, np.ndarray] = {}
     if rec:
-        # Reasons stay Python strings (object array): most are "" and share one object.
-        series = {k2: np.asarray(v, dtype=object if k2 == "reason" else None) for k2, v in cols.items()}
-        for k2, v in arr.items():
-            series[k2] = np.asarray(v)
+        series = {
+            "t": np.arange(n_run) * dt,
+            "state": states,
+            # Reasons stay Python strings (object array): most are "" and share one object.
+            "reason": np.asarray(reasons[:n_run], dtype=object),
+            "gamma": cols_run[:, cc.C_GAMMA].copy(),
+            "t_s": ts_col.copy(),
+            "s_h": cols_run[:, cc.C_SH].copy(),
+            "margin": cols_run[:, cc.C_MARGIN].copy(),
+            "distance": cols_run[:, cc.C_DIST].copy(),
+            "clearance": clear.copy(),
+            "flagged": cols_run[:, cc.C_FLAGGED] == 1.0,
+            # The compiled loop does not time its solves (NaN); sampled Python cycles do.
+            "solve_us": np.where(checked, solve_us[:n_run], 0.0),
+        }
+        for name, arr_k in zip(("q", "qd", "q_ref", "qd_ref", "tau", "r_sz"), record):
+            series[name] = arr_k[:n_run].copy()
+        has_pose = hasattr(human, "pose")
+        series["human_pose"] = np.asarray([human.pose(i * dt) if has_pose else (math.nan,) * 3
+                                           for i in range(n_run)])
     return RunResult(series, summary, stop_reasons)
