@@ -255,8 +255,8 @@ if njit is not None:
                    waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
                    table, gravity, points, ssl_idx, r_v,
                    stop_poly, rest_q,
-                   hum_a, hum_b, hum_r, hum_stamp, hum_ok,
-                   ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max,
+                   hum_a, hum_b, hum_r, hum_stamp, hum_ok, true_a, true_b, true_r,
+                   ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
                    q, qd, qdd, cmd_q,
                    cyc, rsz_rows, ratios,
                    rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz):
@@ -284,7 +284,6 @@ if njit is not None:
         out = np.empty(13)
         tau = np.empty(nq)
         sat = np.zeros(nq, dtype=np.bool_)
-        work = _fd.aba_workspace(nq)
         q_new = np.empty(nq)
         qd_new = np.empty(nq)
         qdd_new = np.empty(nq)
@@ -410,7 +409,7 @@ if njit is not None:
             # --- controller, clearance, plant --------------------------------------------
             tm = drive_tau_max[k - ip[I_CHUNK0]] if ip[I_DRIVE_ROWS] == 1 else drive_tau_max[0]
             nsat = _computed_torque(ctrl_table, ctrl_gravity, q, qd, qref, qdref, qddref, fp[F_KP], fp[F_KD], tm,
-                                    fp[F_INV_SMOOTH_CTRL], work, tau, sat)
+                                    fp[F_INV_SMOOTH_CTRL], work_c, tau, sat)
             row[C_NSAT] = nsat
             track = 0.0
             speed = 0.0
@@ -421,7 +420,8 @@ if njit is not None:
             row[C_SPEED] = speed
             if not checked:
                 point_kinematics_batch(table, points, q.reshape(1, nq), zero.reshape(1, nq), pos, vel)
-            row[C_CLEAR] = _closest(pos[0], ssl_idx, ha, hb, r_v, hr, _PAR2, _FLOOR)[0]
+            # The true clearance, to the person (not to what the supervisor was shown).
+            row[C_CLEAR] = _closest(pos[0], ssl_idx, true_a[hi], true_b[hi], r_v, true_r[hi], _PAR2, _FLOOR)[0]
             if record:
                 for m in range(nq):
                     rec_q[k, m] = q[m]
@@ -431,7 +431,7 @@ if njit is not None:
                     rec_tau[k, m] = tau[m]
                 for i in range(n_ssl):
                     rec_rsz[k, i] = lc_rsz[i]
-            _plant_step(plant_table, plant_gravity, q, qd, tau, fp[F_INV_SMOOTH_PLANT], dt, ip[I_SUBSTEPS], work,
+            _plant_step(plant_table, plant_gravity, q, qd, tau, fp[F_INV_SMOOTH_PLANT], dt, ip[I_SUBSTEPS], work_p,
                         q_new, qd_new, qdd_new)
             q[:] = q_new
             qd[:] = qd_new
@@ -554,8 +554,9 @@ class CompiledCycle:
             a, b, r = human_rows
             self.human = (a, b, np.ascontiguousarray(np.broadcast_to(r, (a.shape[0], r.shape[0]))),
                           np.zeros(1), np.ones(1, dtype=np.bool_))
+            self.true = self.human[:3]
         else:
-            self.human = None
+            self.human = self.true = None
         self.drive = np.ascontiguousarray(ctrl.tau_max, dtype=float).reshape(1, nq)
         self.models = (ctrl.chain._table, ctrl.chain.gravity, plant.chain._table, plant.chain.gravity)
         self.columns, self.rsz_rows = columns, rsz_rows
@@ -565,11 +566,13 @@ class CompiledCycle:
         self._dummy_rec = np.empty((1, nq))
         self._dummy_rsz = np.empty((1, robot.n_ssl))
 
-    def set_chunk(self, k0: int, a, b, r, stamp, ok, drive=None) -> None:
-        """The observations (and drive limits) of cycles ``k0 ..`` when they are not a table."""
+    def set_chunk(self, k0: int, a, b, r, stamp, ok, true=None, drive=None) -> None:
+        """The observations (and drive limits) of cycles ``k0 ..`` when they are not a table;
+        ``true`` is ``(a, b, r)`` of the person, for the clearance."""
         self.ip[I_CHUNK0] = k0
         if a is not None:
             self.human = (a, b, r, stamp, ok)
+            self.true = true
         if drive is not None:
             self.drive = drive
 
@@ -659,7 +662,8 @@ class CompiledCycle:
             rq = rqd = rqr = rqdr = rtau = self._dummy_rec
             rrsz = self._dummy_rsz
         k, why = run_cycles(k0, k_end, self.ip, self.fp, self.st, self.lc, self.lc_rsz, *self.tables,
-                            self.stop_poly, self.rest_q, ha, hb, hr, hs, hok, *self.models, self.drive,
+                            self.stop_poly, self.rest_q, ha, hb, hr, hs, hok, *self.true, *self.models, self.drive,
+                            self.ctrl._work, self.plant._work,
                             q, qd, qdd, self.cmd_q, self.columns, self.rsz_rows, self.ratios,
                             rq, rqd, rqr, rqdr, rtau, rrsz)
         if k > k0:

@@ -203,7 +203,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     n_max = int(round(options.time_cap / dt)) + 1
     q0 = path.q(0.0)
     plant_robot = options.plant_robot or robot
-    use_kernels = options.plant_kernels if options.plant_kernels is not None else options.compiled is not False
+    use_kernels = (options.plant_kernels is not False) if options.plant_kernels is not None else (
+        options.compiled is not False)
     plant = Plant(plant_robot, q0, kernel=None if use_kernels else False)
     ctrl = ComputedTorqueController(robot, options.gains, kernel=None if use_kernels else False)
     data = robot.create_data()
@@ -257,18 +258,20 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         if options.drive_limit is not None:
             chunk_drive = np.array([np.asarray(options.drive_limit(i * dt), dtype=float) for i in range(k, chunk_end)])
             drive = np.ascontiguousarray(chunk_drive.reshape(n, nq))
-        a = b = r = stamp = ok = None
+        a = b = r = stamp = ok = true = None
         if rows is None:
             m = len(chunk_seen[0][0][2])
             a, b, r = np.zeros((n, m, 3)), np.zeros((n, m, 3)), np.zeros((n, m))
             stamp, ok = np.zeros(n), np.zeros(n, dtype=np.bool_)
+            true = (np.array([x[0][0] for x in chunk_seen]), np.array([x[0][1] for x in chunk_seen]),
+                    np.array([x[0][2] for x in chunk_seen]))
             for i, (_, seen) in enumerate(chunk_seen):
                 t_i = (k + i) * dt
                 if seen is not None and not sup._human_problem(t_i, seen):
                     sa, sb, sr = (np.asarray(x, dtype=float) for x in (seen.a, seen.b, seen.radius))
                     if sa.shape == (m, 3):
                         a[i], b[i], r[i], stamp[i], ok[i] = sa, sb, sr, float(seen.stamp), True
-        loop.set_chunk(k, a, b, r, stamp, ok, drive)
+        loop.set_chunk(k, a, b, r, stamp, ok, true, drive)
 
     prev = [sup.state]
 

@@ -1,0 +1,165 @@
+"""The compiled cycle runs the same simulation as the Python cycle, to round-off and event by event.
+
+Each run is simulated twice on the same (compiled) plant and controller: once with the
+uneventful cycles in :func:`safestop.simulation.compiled_cycle.run_cycles` (``compiled=None``)
+and once with every cycle through ``Supervisor.update`` (``compiled=False``). The recorded
+state trajectories must agree to 1e-12 and the stop events (state sequence, reasons, stop
+counts) exactly. The seeds go through stops, resumes and, with lost human data, fail-safe
+stops. Approach (3) is not compiled: its runs must say so and still match.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from safestop.config import default_config
+from safestop.factory import (
+    make_constraints,
+    make_generator,
+    make_human,
+    make_options,
+    make_robot,
+    make_solver_from,
+    make_supervisor_settings,
+)
+from safestop.faults.catalogue import World, get_fault
+from safestop.paths.path_dynamics import PathDynamics
+from safestop.robot.bundled import load_robot
+from safestop.simulation import compiled_cycle as cc
+from safestop.simulation.run import simulate
+from safestop.stops.planners import default_chain
+
+pytestmark = pytest.mark.skipif(not cc.available(), reason="the compiled cycle needs Numba")
+
+CFG = default_config()
+ROBOT = make_robot(CFG)
+GEN = make_generator(CFG, ROBOT)
+CHAIN = default_chain(ROBOT)
+SEEDS = (0, 1, 2, 3, 4, 5)
+# Floats of the recorded series that must agree to 1e-12 (the plant's state and everything the
+# supervisor computed); solve_us is a timing.
+STATE_KEYS = ("q", "qd", "q_ref", "qd_ref", "tau", "gamma", "t_s", "r_sz", "s_h", "margin", "distance",
+              "clearance")
+_PD: dict[int, PathDynamics] = {}
+
+
+def _pd(seed: int):
+    if seed not in _PD:
+        _PD[seed] = PathDynamics(ROBOT, GEN.sample(seed).path, chain=CHAIN)
+    return _PD[seed]
+
+
+def _run(seed: int, approach: str, constraints: str, compiled: bool | None, time_cap: float, injection=None,
+         **option_changes):
+    opts = make_options(CFG)
+    opts.time_cap = time_cap
+    opts.record = True
+    opts.compiled = compiled
+    opts.plant_kernels = True  # the same plant and controller arithmetic on both paths
+    for k, v in option_changes.items():
+        setattr(opts, k, v)
+    human = make_human(CFG)
+    human_filter = None
+    solver = make_solver_from(CFG)
+    if injection is not None:
+        human = injection.human or human
+        human_filter = injection.human_filter
+        opts.drive_limit = injection.drive_limit
+        if injection.mass_scale != 1.0:
+            opts.plant_robot = load_robot("panda", mass_scale=injection.mass_scale)
+    pd = _pd(seed)
+    return simulate(ROBOT, pd.path, make_constraints(CFG, ROBOT, constraints), approach, solver, human=human,
+                    settings=make_supervisor_settings(CFG), options=opts, pd=pd, chain=CHAIN,
+                    human_filter=human_filter)
+
+
+def _assert_same_run(a, b) -> None:
+    sa, sb = a.series, b.series
+    assert np.array_equal(sa["state"], sb["state"]), "state sequence"
+    assert list(sa["reason"]) == list(sb["reason"]), "reasons"
+    assert np.array_equal(sa["flagged"], sb["flagged"])
+    for key in STATE_KEYS:
+        x, y = np.asarray(sa[key], float), np.asarray(sb[key], float)
+        assert x.shape == y.shape, key
+        assert np.array_equal(np.isnan(x), np.isnan(y)), key
+        fin = np.isfinite(x)
+        if fin.any():
+            assert np.max(np.abs(x[fin] - y[fin])) <= 1e-12, key
+    assert a.stop_reasons == b.stop_reasons
+    for key, want in b.summary.items():
+        if key in ("wall_seconds", "verify_seconds", "median_solve_us", "compiled_cycles", "cycle_path"):
+            continue
+        have = a.summary[key]
+        if isinstance(want, float) and math.isnan(want):
+            assert isinstance(have, float) and math.isnan(have), key
+        elif isinstance(want, float):
+            assert have == pytest.approx(want, rel=1e-12, abs=1e-12), key
+        else:
+            assert have == want, key
+
+
+@pytest.mark.parametrize("constraints", ["paper", "franka"])
+@pytest.mark.parametrize("approach", ["path_consistent", "quintic", "time_optimal"])
+def test_compiled_and_python_cycles_give_the_same_runs(approach, constraints):
+    stops = resumes = 0
+    for seed in SEEDS:
+        a = _run(seed, approach, constraints, None, 6.0)
+        b = _run(seed, approach, constraints, False, 6.0)
+        if approach == "time_optimal":
+            assert a.summary["cycle_path"].startswith("reference (approach 'time_optimal'")
+            assert a.summary["compiled_cycles"] == 0
+        else:
+            assert a.summary["cycle_path"] == "compiled"
+            # Nearly all cycles ran compiled (the others: decisions and the timed samples).
+            assert a.summary["compiled_cycles"] > 0.9 * a.summary["cycles"]
+        _assert_same_run(a, b)
+        states = b.series["state"]
+        stops += b.summary["r_stops"]
+        resumes += int(np.count_nonzero((states[1:] == 4) & (states[:-1] == 3)))
+    assert stops > 0 and resumes > 0  # the seeds go through stops and resumes
+
+
+@pytest.mark.parametrize("approach", ["path_consistent", "quintic"])
+@pytest.mark.parametrize("fault", ["dropout_50ms", "latency_15ms", "noise_1cm", "drives_60", "mass_+10"])
+def test_the_compiled_cycle_takes_the_fault_hooks_and_fail_safe_stops(approach, fault):
+    world = World(CFG, ROBOT, make_human(CFG))
+    results = [_run(seed, approach, "paper", compiled, 6.0, injection=get_fault(fault).inject(world))
+               for seed in (0, 1) for compiled in (None, False)]
+    for a, b in zip(results[::2], results[1::2]):
+        assert a.summary["cycle_path"] == "compiled"
+        _assert_same_run(a, b)
+    if fault == "dropout_50ms":
+        assert sum(b.summary["stops_fail_safe"] for b in results[1::2]) > 0
+
+
+def test_a_measurement_filter_falls_back_to_the_python_cycle_and_says_why():
+    world = World(CFG, ROBOT, make_human(CFG))
+    inj = get_fault("tracking_offset").inject(world)
+    res = _run(0, "path_consistent", "paper", None, 1.0, measurement_filter=inj.measurement_filter)
+    assert res.summary["compiled_cycles"] == 0
+    assert "measurement filter" in res.summary["cycle_path"]
+    with pytest.raises(ValueError, match="measurement filter"):
+        _run(0, "path_consistent", "paper", True, 1.0, measurement_filter=inj.measurement_filter)
+
+
+def test_a_faulty_solver_falls_back_to_the_python_cycle():
+    from safestop.faults.solver import FaultySolver
+
+    opts = dataclasses.replace(make_options(CFG), time_cap=0.5, record=False)
+    pd = _pd(0)
+    res = simulate(ROBOT, pd.path, make_constraints(CFG, ROBOT, "paper"), "path_consistent",
+                   FaultySolver(make_solver_from(CFG), "nan", every=100), human=make_human(CFG),
+                   settings=make_supervisor_settings(CFG), options=opts, pd=pd, chain=CHAIN)
+    assert res.summary["compiled_cycles"] == 0 and "solver" in res.summary["cycle_path"]
+    assert res.summary["solver_faults"] > 0
+
+
+def test_the_reference_configuration_runs_every_cycle_in_python_on_pinocchio():
+    cfg = CFG.model_copy(update={"simulation": CFG.simulation.model_copy(update={"cycle": "reference"})})
+    opts = make_options(cfg)
+    assert opts.compiled is False and opts.plant_kernels is False
+    assert make_options(CFG).compiled is None
