@@ -1,0 +1,87 @@
+"""Supervisor.update latency percentiles beside the machine's own jitter, in one loop.
+
+    python benchmarks/bench_update_jitter.py [--cycles 11000] [--approach path_consistent]
+
+A user's control loop calls ``Supervisor.update`` once per cycle. Its p99 / median ratio mixes
+what the code does (a slower check now and then) with what the machine does (preemption,
+interrupts, a virtual CPU's steal time). To tell them apart, every cycle here also times a
+fixed piece of Python work of about the same median duration, interleaved with the update, so
+both see the same machine. The library's supervisor runs with its safe defaults, the default
+person walks, and the robot follows its command exactly (as ``bench_throughput.py update``).
+Prints median, p99, p99.9 and p99 / median for both, and which states the slow updates were in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+import numpy as np
+
+import safestop
+from safestop.config import default_config
+from safestop.factory import make_constraints, make_generator, make_human, make_robot
+
+
+def _fixed_work(n: int, a: np.ndarray, b: np.ndarray) -> float:
+    s = 0.0
+    for _ in range(n):
+        s += float((a * b + a).sum())
+    return s
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cycles", type=int, default=11000)
+    ap.add_argument("--approach", default="path_consistent")
+    ap.add_argument("--constraints", default="paper")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    cfg = default_config()
+    robot = make_robot(cfg)
+    path = make_generator(cfg, robot).sample(args.seed).path
+    human = make_human(cfg)
+    cs = make_constraints(cfg, robot, args.constraints)
+    rng = np.random.default_rng(0)
+    a, b = rng.random(7), rng.random(7)
+    # Calibrate the fixed work to the update's median (measured on a first pass).
+    def one_pass(n_work: int):
+        sup = safestop.make_supervisor(robot, path, cs, approach=args.approach, config=cfg)
+        q = np.asarray(path.q(0.0), dtype=float)
+        upd = np.empty(args.cycles)
+        ref = np.empty(args.cycles)
+        states = []
+        clock = time.perf_counter_ns
+        for k in range(args.cycles):
+            t = k * cfg.supervisor.period
+            h = human.ssls(t)
+            obs = safestop.HumanObservation(h.a, h.b, h.radius, t)
+            c0 = clock()
+            out = sup.update(t, obs, q)
+            c1 = clock()
+            _fixed_work(n_work, a, b)
+            c2 = clock()
+            upd[k], ref[k] = (c1 - c0) / 1e3, (c2 - c1) / 1e3
+            q = out.command.q
+            states.append(out.diagnostics.state.name)
+            if states[-1] == "DONE":
+                return upd[:k + 1], ref[:k + 1], states
+        return upd, ref, states
+
+    upd, ref, _ = one_pass(10)
+    n_work = max(1, int(round(10 * np.median(upd) / np.median(ref))))
+    upd, ref, states = one_pass(n_work)
+    print(f"{len(upd)} cycles, approach {args.approach}, {args.constraints} limits, seed {args.seed}; "
+          f"fixed work: {n_work} small NumPy expressions per cycle")
+    print(f"{'':24s} {'median':>8s} {'p99':>8s} {'p99.9':>8s} {'p99/median':>11s}")
+    for name, x in (("Supervisor.update [us]", upd), ("fixed work [us]", ref)):
+        p50, p99, p999 = np.median(x), np.percentile(x, 99), np.percentile(x, 99.9)
+        print(f"{name:24s} {p50:8.1f} {p99:8.1f} {p999:8.1f} {p99 / p50:11.2f}")
+    slow = upd > np.percentile(upd, 99)
+    print("states of the slowest 1 % of updates:", dict(collections.Counter(s for s, m in zip(states, slow) if m)))
+    print("states of all updates:", dict(collections.Counter(states)))
+
+
+if __name__ == "__main__":
+    main()
