@@ -175,6 +175,9 @@ class RobotConfig(_Strict):
     friction: Literal["linear", "sigmoid", "none"] | None = None
     hand_inertia: bool = False
     ssl_radii: tuple[float, ...] | None = None
+    #: The SSL speed of S_r and S_s: ``end_caps`` (eq. (8)) or ``capsule`` (DEFAULTS.md's option,
+    #: max(|a_dot|, |b_dot|) + |omega| r_v, a bound for every point of the capsule).
+    cap_speed: Literal["end_caps", "capsule"] = "end_caps"
 
     @field_validator("base_position")
     @classmethod

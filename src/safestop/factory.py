@@ -21,7 +21,8 @@ def make_robot(cfg: Config, mass_scale: float = 1.0) -> RobotModel:
     """The robot of ``cfg.robot``: its description (bundled name or file) with the overrides."""
     r = cfg.robot
     return load_robot(r.description, base_position=r.base_position, gravity=r.gravity, friction=r.friction,
-                      hand_inertia=r.hand_inertia, ssl_radii=r.ssl_radii, mass_scale=mass_scale)
+                      hand_inertia=r.hand_inertia, ssl_radii=r.ssl_radii, mass_scale=mass_scale,
+                      cap_speed=r.cap_speed)
 
 
 def make_human(cfg: Config) -> WalkingMotion:

@@ -440,7 +440,8 @@ def _friction(loaded: LoadedDescription, n: int, damping: np.ndarray, coulomb: n
 
 def build_robot(loaded: LoadedDescription, *, base_position: tuple[float, float, float] | None = None,
                 gravity: float = 9.81, friction: str | None = None, hand_inertia: bool = False,
-                ssl_radii: tuple[float, ...] | None = None, mass_scale: float = 1.0) -> RobotModel:
+                ssl_radii: tuple[float, ...] | None = None, mass_scale: float = 1.0,
+                cap_speed: str = "end_caps") -> RobotModel:
     """The :class:`RobotModel` of a description.
 
     Parameters
@@ -459,6 +460,9 @@ def build_robot(loaded: LoadedDescription, *, base_position: tuple[float, float,
         Override of every SSL radius, in table order.
     mass_scale
         Multiply every link mass and inertia (a plant that differs from the model).
+    cap_speed
+        The SSL speed of S_r and S_s (:attr:`RobotModel.cap_speed`): ``"end_caps"`` (eq. (8))
+        or ``"capsule"``.
     """
     d = loaded.description
     if friction is not None and friction != d.friction.model:
@@ -487,6 +491,12 @@ def build_robot(loaded: LoadedDescription, *, base_position: tuple[float, float,
         # fixed to its base).
         robot.bench_z = float(base_pos[2])
     _check_ready(loaded, robot)
+    if cap_speed != "end_caps":
+        from safestop.robot.model import CAP_SPEEDS
+
+        if cap_speed not in CAP_SPEEDS:
+            raise _err(loaded, "cap_speed", f"must be one of {', '.join(CAP_SPEEDS)}", cap_speed)
+        robot.cap_speed = cap_speed
     return robot
 
 

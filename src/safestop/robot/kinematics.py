@@ -65,8 +65,33 @@ def end_cap_velocities(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndar
 
 
 def end_cap_speed(robot: RobotModel, points: np.ndarray, velocities: np.ndarray) -> np.ndarray:
-    """v_s,k of eq. (8): max(|a_e_dot|, |b_e_dot|) for every SSL, shape (..., n_ssl)."""
+    """v_s,k for every SSL, shape (..., n_ssl): eq. (8), max(|a_e_dot|, |b_e_dot|), or with
+    ``robot.cap_speed == "capsule"`` the bound max(|a_dot|, |b_dot|) + |omega| r_v of every
+    point of the capsule (:func:`capsule_speed_bound`)."""
     a, b = ssl_segments(robot, points)
     va, vb = ssl_segments(robot, velocities)
+    if getattr(robot, "cap_speed", "end_caps") == "capsule":
+        return capsule_speed_bound(a, b, va, vb, robot.ssl_radii)
     vae, vbe = end_cap_velocities(a, b, va, vb, robot.ssl_radii)
     return np.maximum(np.linalg.norm(vae, axis=-1), np.linalg.norm(vbe, axis=-1))
+
+
+def capsule_speed_bound(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndarray,
+                        radius: np.ndarray) -> np.ndarray:
+    """max(|a_dot|, |b_dot|) + |omega_perp| r_v: no point of the capsule moves faster.
+
+    A point of the capsule is p = a + s (b - a) + r_v n with s in [0, 1] (or beyond, on the
+    caps) and |n| <= 1. Its axis point moves at most max(|a_dot|, |b_dot|) (the speed is convex
+    along the segment), and the offset r_v n turns with the axis, at most |omega_perp| r_v,
+    omega_perp = |d(u)/dt| the rate at which the axis direction u turns (its spin about u
+    leaves the capsule where it is). Shapes as :func:`end_cap_velocities`; returns (..., n_ssl).
+    """
+    d = b - a
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    safe = np.where(length > 1e-12, length, 1.0)
+    u = d / safe
+    dv = vb - va
+    du = (dv - u * np.sum(u * dv, axis=-1, keepdims=True)) / safe
+    du = np.where(length > 1e-12, du, 0.0)
+    return (np.maximum(np.linalg.norm(va, axis=-1), np.linalg.norm(vb, axis=-1))
+            + np.linalg.norm(du, axis=-1) * radius)

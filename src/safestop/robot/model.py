@@ -71,6 +71,10 @@ class JointLimits:
             )
 
 
+#: The SSL speed of S_r and S_s: eq. (8)'s end caps, or a bound for the whole capsule.
+CAP_SPEEDS = ("end_caps", "capsule")
+
+
 @dataclass
 class RobotModel:
     """A serial robot: a Pinocchio model and what the safety method needs around it.
@@ -98,6 +102,11 @@ class RobotModel:
         World z of the surface the robot is mounted on [m]: the z of its base placement. The
         trajectory generator's bench test and the replay's bench plane use it. ``None`` (a
         model built by hand): the lowest SSL point fixed to the base, else the plane z = 0.
+    cap_speed
+        The SSL speed v_s,k that S_r and S_s integrate: ``"end_caps"`` (eq. (8): the faster of
+        the two end-cap points a_e, b_e) or ``"capsule"`` (DEFAULTS.md's option, a bound for
+        every point of the capsule: max(|a_dot|, |b_dot|) + |omega| r_v, omega the axis's
+        angular velocity).
     """
 
     pin_model: pin.Model
@@ -109,11 +118,14 @@ class RobotModel:
     ready: np.ndarray | None = None
     description: object | None = field(default=None, repr=False, compare=False)
     bench_z: float | None = None
+    cap_speed: str = "end_caps"
     _frame_ids: np.ndarray = field(init=False, repr=False)
     _point_frames: tuple[str, ...] = field(init=False, repr=False)
     _ssl_index: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if self.cap_speed not in CAP_SPEEDS:
+            raise ValueError(f"RobotModel.cap_speed must be one of {CAP_SPEEDS}, got {self.cap_speed!r}")
         if self.pin_model.nq != self.pin_model.nv:
             raise ValueError(
                 f"RobotModel: only robots with nq == nv are supported, got nq={self.pin_model.nq}, "

@@ -48,8 +48,8 @@ APPROACH_PC, APPROACH_QUINTIC = 1, 2
 
 # --- integer parameters (ip) -----------------------------------------------------------
 I_APPROACH, I_N_INST, I_REF_EVERY, I_HUMAN_MODE, I_CHUNK0, I_RECORD, I_SUBSTEPS = 0, 1, 2, 3, 4, 5, 6
-I_W1_GT_W0, I_VERIFIED, I_N_DISTANCE, I_DRIVE_ROWS = 7, 8, 9, 10
-N_IP = 11
+I_W1_GT_W0, I_VERIFIED, I_N_DISTANCE, I_DRIVE_ROWS, I_CAPSULE = 7, 8, 9, 10, 11
+N_IP = 12
 # --- float parameters (fp) -------------------------------------------------------------
 F_DT, F_TR, F_V, F_XI, F_EPS, F_TMIN, F_TMAX, F_TOL, F_KP, F_KD = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
 F_INV_SMOOTH_CTRL, F_INV_SMOOTH_PLANT, F_HYST, F_RATE, F_BLEND, F_VERIFY_OFFSET, F_NOISE = 10, 11, 12, 13, 14, 15, 16
@@ -222,7 +222,8 @@ if njit is not None:
         if approach == APPROACH_PC:
             s_s[:] = cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop)
         else:
-            _q_stopping_distance(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s)
+            _q_stopping_distance(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
+                                 ip[I_CAPSULE] == 1)
         s_r = _swept(W, h, gnow, g)
         xi = fp[F_XI]
         for i in range(r_sz.shape[0]):
@@ -517,6 +518,7 @@ class CompiledCycle:
         ip[I_VERIFIED] = 1 if s.verified_stops else 0
         ip[I_N_DISTANCE] = 41 | 1  # QuinticStop's n_distance
         ip[I_DRIVE_ROWS] = 1 if options.drive_limit is not None else 0
+        ip[I_CAPSULE] = 1 if getattr(robot, "cap_speed", "end_caps") == "capsule" else 0
         self.ip = ip
         fp = np.zeros(N_FP)
         sep = s.separation

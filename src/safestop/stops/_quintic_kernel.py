@@ -134,8 +134,9 @@ if njit is not None:
         return worst - 1.0
 
     @njit(cache=True)
-    def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out):
-        """S_s of eq. (3): composite Simpson over n (odd) instants of eq. (8) along the stop."""
+    def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out, capsule=False):
+        """S_s of eq. (3): composite Simpson over n (odd) instants of eq. (8) along the stop (with
+        ``capsule``, of the capsule bound max(|a_dot|, |b_dot|) + |omega| r_v instead)."""
         nq = q0.shape[0]
         q = np.empty((n, nq))
         qd = np.empty((n, nq))
@@ -173,8 +174,17 @@ if njit is not None:
                     duz = (wz - uz * dot) / L * r
                 else:
                     dux = duy = duz = 0.0
-                sa = math.sqrt((vel[j, ia, 0] - dux) ** 2 + (vel[j, ia, 1] - duy) ** 2 + (vel[j, ia, 2] - duz) ** 2)
-                sb = math.sqrt((vel[j, ib, 0] + dux) ** 2 + (vel[j, ib, 1] + duy) ** 2 + (vel[j, ib, 2] + duz) ** 2)
+                if capsule:
+                    sa = math.sqrt(vel[j, ia, 0] ** 2 + vel[j, ia, 1] ** 2 + vel[j, ia, 2] ** 2)
+                    sb = math.sqrt(vel[j, ib, 0] ** 2 + vel[j, ib, 1] ** 2 + vel[j, ib, 2] ** 2)
+                    spin = math.sqrt(dux * dux + duy * duy + duz * duz)  # |omega_perp| r_v
+                    sa += spin
+                    sb += spin
+                else:
+                    sa = math.sqrt((vel[j, ia, 0] - dux) ** 2 + (vel[j, ia, 1] - duy) ** 2
+                                   + (vel[j, ia, 2] - duz) ** 2)
+                    sb = math.sqrt((vel[j, ib, 0] + dux) ** 2 + (vel[j, ib, 1] + duy) ** 2
+                                   + (vel[j, ib, 2] + duz) ** 2)
                 w = 1.0 if (j == 0 or j == n - 1) else (4.0 if j % 2 == 1 else 2.0)
                 acc += w * max(sa, sb)
             out[k] = acc * h / 3.0
@@ -277,9 +287,10 @@ if njit is not None:
         return float(_violation(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, float(T), False,
                                 b[0], b[1], b[2], b[3], b[4]))
 
-    def stopping_distance(chain, idx, radius, q0, v0, a0, T, n):  # noqa: F811
+    def stopping_distance(chain, idx, radius, q0, v0, a0, T, n, capsule=False):  # noqa: F811
         out = np.empty(idx.shape[0])
-        _stopping_distance(chain._table, chain._points, q0, v0, a0, float(T), int(n), idx, radius, out)
+        _stopping_distance(chain._table, chain._points, q0, v0, a0, float(T), int(n), idx, radius, out,
+                           bool(capsule))
         return out
 
     def sample_states(q0, v0, a0, ts, u):  # noqa: F811

@@ -109,7 +109,8 @@ class QuinticStop(Stop):
     def stopping_distance(self) -> np.ndarray:
         if self.chain is not None and _quintic_kernel.stopping_distance is not None:
             return _quintic_kernel.stopping_distance(self.chain, self.robot.ssl_point_index, self.robot.ssl_radii,
-                                                     self.q0, self.qd0, self.qdd0, self.t_s, self.n_distance)
+                                                     self.q0, self.qd0, self.qdd0, self.t_s, self.n_distance,
+                                                     getattr(self.robot, "cap_speed", "end_caps") == "capsule")
         return swept_distance(self, self.robot, self.chain)
 
     @property
