@@ -163,3 +163,25 @@ def test_the_reference_configuration_runs_every_cycle_in_python_on_pinocchio():
     opts = make_options(cfg)
     assert opts.compiled is False and opts.plant_kernels is False
     assert make_options(CFG).compiled is None
+
+
+def test_a_study_run_twice_gives_the_same_rows_apart_from_timings(tmp_path):
+    from safestop.config import parse_config
+    from safestop.study.runner import run_study
+
+    d = CFG.model_dump(mode="json")
+    d["study"].update(n_simulations=2, approaches=["path_consistent", "quintic"], constraint_sets=["paper", "franka"])
+    d["simulation"]["time_cap"] = 8.0
+    cfg = parse_config(d)
+    timings = {"wall_seconds", "verify_seconds", "median_solve_us"}
+
+    def rows(folder):
+        got = run_study(cfg, tmp_path / folder, workers=2, progress=False)
+        return sorted(({k: v for k, v in r.items() if k not in timings} for r in got),
+                      key=lambda r: (r["seed"], r["approach"], r["constraints"]))
+
+    first, second = rows("a"), rows("b")
+    assert len(first) == 8 and all(r["cycle_path"] == "compiled" for r in first)
+    assert first == second or [
+        {k for k in a if not (a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]))} for a, b in zip(first, second)
+    ] == [set()] * 8
