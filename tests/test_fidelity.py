@@ -118,6 +118,23 @@ def test_stored_rows_survive_a_new_configuration_field(tmp_path, monkeypatch):
     assert fidelity.cell_key(real("default")) != fidelity.cell_key(real("resume-dwell"))
 
 
+def test_rows_stored_without_a_cell_key_get_it_while_their_hash_still_matches(tmp_path, monkeypatch):
+    """Rows from before cell keys existed are matched by their hash; opening the store gives them
+    their key, so that they are still reused after the next new configuration field."""
+    real = fidelity.cell_config
+    monkeypatch.setattr(fidelity, "cell_config", lambda name, n=None, first_seed=None: _short(real(name), n or 1))
+    fidelity.run_fidelity(tmp_path, ["resume-dwell"], workers=1, progress=False)
+    store = tmp_path / "resume-dwell" / RESULTS_FILE
+    rows = load_rows(store)
+    store.write_text("".join(json.dumps({k: v for k, v in r.items() if k != "cell_key"}) + "\n" for r in rows))
+    fidelity.run_fidelity(tmp_path, ["resume-dwell"], workers=1, progress=False)  # matched by hash, keyed
+    store.write_text("".join(json.dumps({**r, "config_hash": "0" * 16}) + "\n" for r in load_rows(store)))
+    seen = []
+    res = fidelity.run_fidelity(tmp_path, ["resume-dwell"], workers=1, progress=False,
+                                on_row=lambda cell, row: seen.append(row))
+    assert seen == [] and len(res["resume-dwell"]) == 2
+
+
 def test_cell_summary_ratios_are_the_paper_definitions():
     rows = []
     for approach, ts, tt, rs, r in (("path_consistent", 0.3, 20.0, 10, 0.17), ("quintic", 0.6, 25.0, 20, 0.20)):

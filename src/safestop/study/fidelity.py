@@ -206,8 +206,19 @@ def _open_store(out: Path, name: str, n: int | None) -> _Store:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / RESULTS_FILE
     h, key = config_hash(cfg), cell_key(cfg)
+    rows = load_rows(path)
     done = {(r["seed"], r["approach"], r["constraints"], r["solver"]): r
-            for r in load_rows(path) if r.get("config_hash") == h or r.get("cell_key") == key}
+            for r in rows if r.get("config_hash") == h or r.get("cell_key") == key}
+    if any(not r.get("cell_key") for r in done.values()):
+        # Rows stored before cell keys existed match by their configuration hash only, which the
+        # next new configuration field changes: give them their key now, so they stay reusable.
+        for r in done.values():
+            r.setdefault("cell_key", key)
+            if not r["cell_key"]:
+                r["cell_key"] = key
+        tmp = path.with_suffix(".jsonl.tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+        tmp.replace(path)
     (folder / "config.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=1, sort_keys=True))
     return _Store(name, path, h, json.dumps(cfg.model_dump(mode="json"), sort_keys=True), tasks_of(cfg), done,
                   key)
