@@ -5,8 +5,8 @@
 The compiled cycle (safestop.simulation.compiled_cycle) runs the cycles without a decision in
 one Numba call and returns to Python for every decision, and on purpose every
 ``SAMPLE_EVERY``-th cycle (to time the solve). This runs the same simulations with
-``SAMPLE_EVERY`` = 1 (a Python round trip every cycle, the loop's body still compiled), 10, 100
-(the default), 1000 and never (the whole run in as few calls as its decisions allow), beside the
+``SAMPLE_EVERY`` = 1 (a Python round trip every cycle, the loop's body still compiled), 10, 100,
+1000 (the default) and never (the whole run in as few calls as its decisions allow), beside the
 reference path (every cycle through ``Supervisor.update``), alternating the variants per repeat,
 and prints the median us per simulated cycle of each. The results are the same in every variant
 (checked), so only the time differs.
@@ -33,8 +33,8 @@ from safestop.simulation import compiled_cycle as cc
 from safestop.simulation.run import simulate
 from safestop.stops.planners import default_chain
 
-VARIANTS = (("python every cycle (reference)", None), ("every 1", 1), ("every 10", 10), ("every 100 (default)", 100),
-            ("every 1000", 1000), ("never", 10**9))
+VARIANTS = (("python every cycle (reference)", None), ("every 1", 1), ("every 10", 10), ("every 100", 100),
+            ("every 1000 (default)", 1000), ("never", 10**9))
 
 
 def main() -> None:
@@ -68,7 +68,7 @@ def main() -> None:
                        chain=chain)
         return (time.perf_counter() - t0) / res.summary["cycles"] * 1e6, res.summary
 
-    one(*runs[0], 100)  # compile / load the kernels
+    one(*runs[0], 1000)  # compile / load the kernels
     for rep in range(args.repeats):
         order = VARIANTS if rep % 2 == 0 else VARIANTS[::-1]
         for name, every in order:
@@ -79,7 +79,7 @@ def main() -> None:
                     got = tuple(repr(s[k]) for k in ("r_stops", "rms_t_s", "t_time", "min_clearance_moving"))
                     if summaries.setdefault(run, got) != got:
                         raise SystemExit(f"results differ between variants for {run}: {got} vs {summaries[run]}")
-    cc.SAMPLE_EVERY = 100
+    cc.SAMPLE_EVERY = 1000
     print(f"{len(runs)} runs (seeds {args.seeds}, approaches (1) and (2), both sets, {args.time_cap:g} s cap), "
           f"{args.repeats} repeats, stop verification off")
     base = statistics.median(times[VARIANTS[0][0]])

@@ -443,8 +443,10 @@ if njit is not None:
 # --- the driver ----------------------------------------------------------------------------
 
 #: Cycles between two cycles run through the Python supervisor on purpose: they time the
-#: solve (the compiled loop has no clock), so ``median_solve_us`` stays the Python path's figure.
-SAMPLE_EVERY = 100
+#: solve (the compiled loop has no clock), so ``median_solve_us`` stays the Python path's figure
+#: (benchmarks/bench_segments.py: every 100 costs 6 % more than every 1000, which costs as much
+#: as never).
+SAMPLE_EVERY = 1000
 #: Cycles of human observations (and drive limits) prepared ahead, with a human filter.
 CHUNK = 512
 
@@ -642,8 +644,6 @@ class CompiledCycle:
         self.fp[F_VERIFY_OFFSET] = sup._verify_offset
         self.fp[F_NOISE] = sup._noise_margin
         self.fp[F_V] = sup._v_used
-        if self.ratios.size < SAMPLE_EVERY + CHUNK:
-            self.ratios = np.empty(SAMPLE_EVERY + CHUNK)
 
     def run(self, k0: int, k_end: int) -> tuple[int, bool]:
         """Run cycles from ``k0`` up to ``k_end`` (excluded) while none needs a decision.
@@ -652,6 +652,10 @@ class CompiledCycle:
         cycle must go through the Python supervisor.
         """
         self._load()
+        # At most one reference ratio per ref_every checks, at most one check per cycle.
+        need = (k_end - k0) // max(int(self.ip[I_REF_EVERY]), 1) + 2
+        if self.ratios.size < need:
+            self.ratios = np.empty(need)
         plant = self.plant
         q = np.array(plant.q, dtype=float)
         qd = np.array(plant.qd, dtype=float)
