@@ -46,12 +46,10 @@ def ssl_segments(robot: RobotModel, points: np.ndarray) -> tuple[np.ndarray, np.
     return points[..., idx[:, 0], :], points[..., idx[:, 1], :]
 
 
-def end_cap_velocities(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndarray,
-                       radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities of the end caps a_e = a - r u and b_e = b + r u of eq. (8).
+def axis_rate(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndarray) -> np.ndarray:
+    """du/dt = (I - u u^T)(v_b - v_a) / |b - a| of the unit axis u = (b - a) / |b - a|.
 
-    All arrays have shape (..., n_ssl, 3) except ``radius`` (n_ssl,). A zero-length SSL has
-    no axis direction; its caps move with the point.
+    Shapes (..., n_ssl, 3). A zero-length SSL has no axis direction: 0.
     """
     d = b - a
     length = np.linalg.norm(d, axis=-1, keepdims=True)
@@ -59,7 +57,17 @@ def end_cap_velocities(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndar
     u = d / safe
     dv = vb - va
     du = (dv - u * np.sum(u * dv, axis=-1, keepdims=True)) / safe
-    du = np.where(length > 1e-12, du, 0.0)
+    return np.where(length > 1e-12, du, 0.0)
+
+
+def end_cap_velocities(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.ndarray,
+                       radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities of the end caps a_e = a - r u and b_e = b + r u of eq. (8).
+
+    All arrays have shape (..., n_ssl, 3) except ``radius`` (n_ssl,). A zero-length SSL has
+    no axis direction; its caps move with the point.
+    """
+    du = axis_rate(a, b, va, vb)
     r = radius[:, None]
     return va - r * du, vb + r * du
 
@@ -86,12 +94,6 @@ def capsule_speed_bound(a: np.ndarray, b: np.ndarray, va: np.ndarray, vb: np.nda
     omega_perp = |d(u)/dt| the rate at which the axis direction u turns (its spin about u
     leaves the capsule where it is). Shapes as :func:`end_cap_velocities`; returns (..., n_ssl).
     """
-    d = b - a
-    length = np.linalg.norm(d, axis=-1, keepdims=True)
-    safe = np.where(length > 1e-12, length, 1.0)
-    u = d / safe
-    dv = vb - va
-    du = (dv - u * np.sum(u * dv, axis=-1, keepdims=True)) / safe
-    du = np.where(length > 1e-12, du, 0.0)
+    du = axis_rate(a, b, va, vb)
     return (np.maximum(np.linalg.norm(va, axis=-1), np.linalg.norm(vb, axis=-1))
             + np.linalg.norm(du, axis=-1) * radius)
