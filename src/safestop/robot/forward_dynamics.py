@@ -12,8 +12,9 @@ of :class:`~safestop.robot.chain.SerialChain` (``chain._table``, ``chain.gravity
   saturation (:meth:`ComputedTorqueController.torque`);
 - :func:`plant_step`: the plant's semi-implicit Euler sub-steps (:meth:`Plant.step`).
 
-They are ``njit`` functions (callable from other ``njit`` code) that allocate nothing: the
-caller passes a work array from :func:`aba_workspace` and the outputs. With Numba missing or
+They are ``njit`` functions (callable from other ``njit`` code); the caller passes a work array
+from :func:`aba_workspace` and the outputs. none of them allocates;
+:func:`computed_torque` takes its inverse dynamics from ``kernels.rnea_batch_into``. With Numba missing or
 disabled (``SAFESTOP_NO_NUMBA=1``) they are the same code as plain, slow Python.
 
 Frames and spatial vectors follow Featherstone, in each joint's (link's) frame: motion
@@ -42,6 +43,8 @@ from safestop.robot.kernels import (
     C_RP,
     C_RQ,
     C_RU,
+    FRICTION_OFF,
+    rnea_batch_into,
 )
 
 __all__ = ["NUMBA_ENABLED", "aba", "aba_workspace", "computed_torque", "plant_step", "warmup"]
@@ -414,138 +417,6 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
 
 
 @_jit
-def _rnea_pd(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
-             q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray, kp: float, kd: float,
-             work: np.ndarray, tau_out: np.ndarray) -> None:
-    """RNEA without friction at qdd = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd).
-
-    ``kernels.rnea_batch`` for one state (the same arithmetic), the acceleration formed on
-    the fly so that nothing is allocated. Uses ``work[i * LW : i * LW + 15]`` per joint.
-    """
-    n = table.shape[0]
-    wx = 0.0
-    wy = 0.0
-    wz = 0.0
-    dwx = 0.0
-    dwy = 0.0
-    dwz = 0.0
-    ax = -gravity[0]
-    ay = -gravity[1]
-    az = -gravity[2]
-    for i in range(n):
-        o = i * _LW
-        _rotation(table, i, q[i], work, o)
-        r00 = work[o]
-        r01 = work[o + 1]
-        r02 = work[o + 2]
-        r10 = work[o + 3]
-        r11 = work[o + 4]
-        r12 = work[o + 5]
-        r20 = work[o + 6]
-        r21 = work[o + 7]
-        r22 = work[o + 8]
-        px = table[i, C_P]
-        py = table[i, C_P + 1]
-        pz = table[i, C_P + 2]
-        ex = table[i, C_AXIS]
-        ey = table[i, C_AXIS + 1]
-        ez = table[i, C_AXIS + 2]
-        mass = table[i, C_MASS]
-        gx = table[i, C_COM]
-        gy = table[i, C_COM + 1]
-        gz = table[i, C_COM + 2]
-        cx = wy * pz - wz * py
-        cy = wz * px - wx * pz
-        cz = wx * py - wy * px
-        ux = ax + dwy * pz - dwz * py + wy * cz - wz * cy
-        uy = ay + dwz * px - dwx * pz + wz * cx - wx * cz
-        uz = az + dwx * py - dwy * px + wx * cy - wy * cx
-        ax = r00 * ux + r10 * uy + r20 * uz
-        ay = r01 * ux + r11 * uy + r21 * uz
-        az = r02 * ux + r12 * uy + r22 * uz
-        vx = r00 * wx + r10 * wy + r20 * wz
-        vy = r01 * wx + r11 * wy + r21 * wz
-        vz = r02 * wx + r12 * wy + r22 * wz
-        ddx = r00 * dwx + r10 * dwy + r20 * dwz
-        ddy = r01 * dwx + r11 * dwy + r21 * dwz
-        ddz = r02 * dwx + r12 * dwy + r22 * dwz
-        sv = qd[i]
-        # The same expression order as the NumPy controller: (qdd_ref + kp e) + kd e_dot.
-        sa = qdd_ref[i] + kp * (q_ref[i] - q[i]) + kd * (qd_ref[i] - sv)
-        tau_out[i] = sa  # kept for the armature term of the backward pass
-        wx = vx + ex * sv
-        wy = vy + ey * sv
-        wz = vz + ez * sv
-        dwx = ddx + ex * sa + (vy * ez - vz * ey) * sv
-        dwy = ddy + ey * sa + (vz * ex - vx * ez) * sv
-        dwz = ddz + ez * sa + (vx * ey - vy * ex) * sv
-        cx = wy * gz - wz * gy
-        cy = wz * gx - wx * gz
-        cz = wx * gy - wy * gx
-        fx = mass * (ax + dwy * gz - dwz * gy + wy * cz - wz * cy)
-        fy = mass * (ay + dwz * gx - dwx * gz + wz * cx - wx * cz)
-        fz = mass * (az + dwx * gy - dwy * gx + wx * cy - wy * cx)
-        i00 = table[i, C_INERTIA]
-        i01 = table[i, C_INERTIA + 1]
-        i02 = table[i, C_INERTIA + 2]
-        i10 = table[i, C_INERTIA + 3]
-        i11 = table[i, C_INERTIA + 4]
-        i12 = table[i, C_INERTIA + 5]
-        i20 = table[i, C_INERTIA + 6]
-        i21 = table[i, C_INERTIA + 7]
-        i22 = table[i, C_INERTIA + 8]
-        hx = i00 * wx + i01 * wy + i02 * wz
-        hy = i10 * wx + i11 * wy + i12 * wz
-        hz = i20 * wx + i21 * wy + i22 * wz
-        work[o + 9] = fx
-        work[o + 10] = fy
-        work[o + 11] = fz
-        work[o + 12] = i00 * dwx + i01 * dwy + i02 * dwz + wy * hz - wz * hy + gy * fz - gz * fy
-        work[o + 13] = i10 * dwx + i11 * dwy + i12 * dwz + wz * hx - wx * hz + gz * fx - gx * fz
-        work[o + 14] = i20 * dwx + i21 * dwy + i22 * dwz + wx * hy - wy * hx + gx * fy - gy * fx
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    nx = 0.0
-    ny = 0.0
-    nz = 0.0
-    for i in range(n - 1, -1, -1):
-        o = i * _LW
-        px = table[i, C_P]
-        py = table[i, C_P + 1]
-        pz = table[i, C_P + 2]
-        fx = work[o + 9] + fx
-        fy = work[o + 10] + fy
-        fz = work[o + 11] + fz
-        nx = work[o + 12] + nx
-        ny = work[o + 13] + ny
-        nz = work[o + 14] + nz
-        tau_out[i] = (table[i, C_AXIS] * nx + table[i, C_AXIS + 1] * ny
-                      + table[i, C_AXIS + 2] * nz + table[i, C_ARMATURE] * tau_out[i])
-        r00 = work[o]
-        r01 = work[o + 1]
-        r02 = work[o + 2]
-        r10 = work[o + 3]
-        r11 = work[o + 4]
-        r12 = work[o + 5]
-        r20 = work[o + 6]
-        r21 = work[o + 7]
-        r22 = work[o + 8]
-        gx = r00 * fx + r01 * fy + r02 * fz
-        gy = r10 * fx + r11 * fy + r12 * fz
-        gz = r20 * fx + r21 * fy + r22 * fz
-        mx = r00 * nx + r01 * ny + r02 * nz + py * gz - pz * gy
-        my = r10 * nx + r11 * ny + r12 * nz + pz * gx - px * gz
-        mz = r20 * nx + r21 * ny + r22 * nz + px * gy - py * gx
-        fx = gx
-        fy = gy
-        fz = gz
-        nx = mx
-        ny = my
-        nz = mz
-
-
-@_jit
 def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray, kp: float,
                     kd: float, tau_max: np.ndarray, inv_smoothing: float, work: np.ndarray,
@@ -583,7 +454,14 @@ def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
         The number of saturated joints.
     """
     n = table.shape[0]
-    _rnea_pd(table, gravity, q, qd, q_ref, qd_ref, qdd_ref, kp, kd, work, tau_out)
+    # The reference acceleration, in the NumPy controller's order ((qdd_ref + kp e) + kd e_dot),
+    # then kernels.rnea_batch's RNEA without friction; both in the work array (free between calls).
+    acc = work[:n]
+    for i in range(n):
+        acc[i] = qdd_ref[i] + kp * (q_ref[i] - q[i]) + kd * (qd_ref[i] - qd[i])
+    rows = 15 + 15 * n
+    rnea_batch_into(table, gravity, q.reshape(1, n), qd.reshape(1, n), acc.reshape(1, n), acc.reshape(1, n),
+                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rows].reshape(rows, 1))
     n_sat = 0
     for i in range(n):
         sv = qd[i]

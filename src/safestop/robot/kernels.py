@@ -143,6 +143,18 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
     out
         (T, n) output torques.
     """
+    work = np.empty((15 + 15 * table.shape[0], q.shape[0]))
+    rnea_batch_into(table, gravity, q, qd, qdd, coulomb_sign, friction, out, work)
+
+
+@_jit
+def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                    qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
+                    work: np.ndarray) -> None:
+    """:func:`rnea_batch` with the caller's work array, at least (15 + 15 n, T) (contents free).
+
+    For callers in a compiled loop that must not allocate on every call.
+    """
     n_t = q.shape[0]
     n = table.shape[0]
     # Rows 0-8: angular velocity, angular acceleration and origin acceleration of the
@@ -150,7 +162,6 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
     # below exerts on the current joint (backward pass); 15 rows per joint from row 15:
     # its rotation from the parent (9), and the force (3) and moment about its origin (3)
     # of its own body.
-    work = np.empty((15 + 15 * n, n_t))
     for t in range(n_t):
         for k in range(6):
             work[k, t] = 0.0
