@@ -78,7 +78,7 @@ def end_cap_speed(robot: RobotModel, points: np.ndarray, velocities: np.ndarray)
     point of the capsule (:func:`capsule_speed_bound`)."""
     a, b = ssl_segments(robot, points)
     va, vb = ssl_segments(robot, velocities)
-    if getattr(robot, "cap_speed", "end_caps") == "capsule":
+    if robot.cap_speed == "capsule":
         return capsule_speed_bound(a, b, va, vb, robot.ssl_radii)
     vae, vbe = end_cap_velocities(a, b, va, vb, robot.ssl_radii)
     return np.maximum(np.linalg.norm(vae, axis=-1), np.linalg.norm(vbe, axis=-1))

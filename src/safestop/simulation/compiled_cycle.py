@@ -61,8 +61,8 @@ S_STOP_T0, S_STOP_TS, S_STOP_KIND, S_STOP_G0, S_STOP_GD0, S_STOP_GDD0 = 13, 14, 
 S_CMD_GAMMA, S_LAST_T, S_NREF, S_LAST_VALID = 19, 20, 21, 22
 N_ST = 23
 # --- the last check (lc) ---------------------------------------------------------------
-L_TS, L_SH, L_MARGIN, L_DIST, L_K, L_J, L_FLAGGED, L_G, L_GD, L_GDD, L_TSTAR, L_T, L_TS_STOP = range(13)
-N_LC = 13
+L_TS, L_SH, L_MARGIN, L_DIST, L_K, L_J, L_FLAGGED, L_G, L_GD, L_GDD, L_TSTAR, L_T, L_TS_STOP, L_AGE = range(14)
+N_LC = 14
 # --- per-cycle columns (cyc), one row per cycle ------------------------------------------
 C_STATE, C_TS, C_CHECKED, C_CLEAR, C_SPEED, C_NSAT, C_TRACK, C_GAMMA, C_SH, C_MARGIN, C_DIST, C_FLAGGED = range(12)
 N_CYC = 12
@@ -160,7 +160,7 @@ if njit is not None:
         """One safety check under a law (the arithmetic of ``Supervisor._check``).
 
         Writes r_SZ into ``r_sz`` and into ``out``: [ok, t_s, t_s of the stop, s_h, margin, k, j,
-        distance, t*, gamma, gamma_dot, gamma_ddot, ratio to optimal or NaN]. ``ok`` is 0 when
+        distance, t*, gamma, gamma_dot, gamma_ddot, ratio to optimal or NaN, age of the data]. ``ok`` is 0 when
         the supervisor would decide something (no feasible t_s, a state off the path).
         Changes nothing else.
         """
@@ -250,6 +250,7 @@ if njit is not None:
         out[10] = gd
         out[11] = gdd
         out[12] = ratio
+        out[13] = age
 
     @njit(cache=True)
     def run_cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
@@ -282,7 +283,7 @@ if njit is not None:
         tdm = np.full(nq, np.inf)
         bufT = np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8))
         qbuf = np.empty((5, 5, nq))  # the quintic kernel's blocks of instants
-        out = np.empty(13)
+        out = np.empty(14)
         tau = np.empty(nq)
         sat = np.zeros(nq, dtype=np.bool_)
         q_new = np.empty(nq)
@@ -362,6 +363,7 @@ if njit is not None:
                 lc[L_GDD] = out[11]
                 lc[L_FLAGGED] = 0.0
                 lc[L_T] = t
+                lc[L_AGE] = out[13]
                 st[S_LAST_VALID] = 1.0
                 for i in range(n_ssl):
                     lc_rsz[i] = r_sz[i]
@@ -500,14 +502,13 @@ class CompiledCycle:
     """
 
     def __init__(self, sup, plant, ctrl, pd, constraints, human_rows, columns, rsz_rows, record, options) -> None:
-        from safestop.stops.quintic import _coarse
+        from safestop.stops.path_consistent import _instants
+        from safestop.stops.quintic import N_DISTANCE, _coarse
 
         self.sup, self.plant, self.ctrl = sup, plant, ctrl
-        self.pd = pd
         s, solver = sup.settings, sup.solver
         robot = sup.robot
         nq = robot.nq
-        self.nq = nq
         pc = sup.planner.name == "path_consistent"
         ip = np.zeros(N_IP, dtype=np.int64)
         ip[I_APPROACH] = APPROACH_PC if pc else APPROACH_QUINTIC
@@ -518,9 +519,9 @@ class CompiledCycle:
         ip[I_SUBSTEPS] = plant.substeps
         ip[I_W1_GT_W0] = 1 if solver.settings.w1 > solver.settings.w0 else 0
         ip[I_VERIFIED] = 1 if s.verified_stops else 0
-        ip[I_N_DISTANCE] = 41 | 1  # QuinticStop's n_distance
+        ip[I_N_DISTANCE] = N_DISTANCE | 1  # what QuinticStop integrates over
         ip[I_DRIVE_ROWS] = 1 if options.drive_limit is not None else 0
-        ip[I_CAPSULE] = 1 if getattr(robot, "cap_speed", "end_caps") == "capsule" else 0
+        ip[I_CAPSULE] = 1 if robot.cap_speed == "capsule" else 0
         self.ip = ip
         fp = np.zeros(N_FP)
         sep = s.separation
@@ -707,11 +708,5 @@ class CompiledCycle:
             t_s = float(lc[L_TS])
             sup._last = _Check(t_s, stop, self.lc_rsz.copy(), float(lc[L_SH]), float(lc[L_MARGIN]),
                                float(lc[L_DIST]), (int(lc[L_K]), int(lc[L_J])), False, False, math.nan, law, "",
-                               problem, None, t_s, sup.pd.swept_distance(g0, g), sup._v_used, 0.0,
+                               problem, None, t_s, sup.pd.swept_distance(g0, g), sup._v_used, float(lc[L_AGE]),
                                sup._noise_margin, sup._v_note)
-
-
-def _instants(n: int) -> np.ndarray:
-    from safestop.stops.path_consistent import _instants as inst
-
-    return np.ascontiguousarray(inst(n))

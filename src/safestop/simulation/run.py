@@ -203,8 +203,8 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     n_max = int(round(options.time_cap / dt)) + 1
     q0 = path.q(0.0)
     plant_robot = options.plant_robot or robot
-    use_kernels = (options.plant_kernels is not False) if options.plant_kernels is not None else (
-        options.compiled is not False)
+    # The plant kernels go with the compiled loop unless plant_kernels says otherwise.
+    use_kernels = options.plant_kernels if options.plant_kernels is not None else options.compiled is not False
     plant = Plant(plant_robot, q0, kernel=None if use_kernels else False)
     ctrl = ComputedTorqueController(robot, options.gains, kernel=None if use_kernels else False)
     data = robot.create_data()
@@ -234,8 +234,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     if why_not and options.compiled:
         raise ValueError(f"SimulationOptions.compiled is True, but this run cannot use the compiled cycle: {why_not}")
     loop = None
+    # One period of the person as a table, when the loop can read it directly.
+    rows = (table.a, table.b, table.radius) if (table.n and human_filter is None) else None
     if not why_not:
-        rows = (table.a, table.b, table.radius) if (table.n and human_filter is None) else None
         loop = cc.CompiledCycle(sup, plant, ctrl, pd, constraints, rows, columns, rsz_rows, record, options)
     # With a compiled loop and data that is not a table, the observations (filtered) and the
     # drive limits are prepared a chunk ahead, in cycle order: the same calls as one per cycle.
@@ -256,8 +257,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         chunk_seen = [observe(i, i * dt) for i in range(k, chunk_end)]
         drive = None
         if options.drive_limit is not None:
-            chunk_drive = np.array([np.asarray(options.drive_limit(i * dt), dtype=float) for i in range(k, chunk_end)])
-            drive = np.ascontiguousarray(chunk_drive.reshape(n, nq))
+            # Each limit as the controller reads it: a scalar or an (nq,) vector, broadcast.
+            chunk_drive = np.array([np.broadcast_to(np.asarray(options.drive_limit(i * dt), dtype=float), (nq,))
+                                    for i in range(k, chunk_end)])
+            drive = chunk_drive
         a = b = r = stamp = ok = true = None
         if rows is None:
             m = len(chunk_seen[0][0][2])
@@ -370,10 +373,9 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
             worst_jump = max(worst_jump, v.start_jump)
     cols_run = columns[:n_run]
     states = cols_run[:, cc.C_STATE].astype(np.int64)
-    codes = {st: STATE_CODES[st] for st in State}
-    moving_code = np.isin(states, [codes[st] for st in MOVING_STATES])
-    on_law = np.isin(states, [codes[State.MOVING], codes[State.RESUMING]])
-    at_rest = np.isin(states, [codes[st] for st in _AT_REST])
+    moving_code = np.isin(states, [STATE_CODES[st] for st in MOVING_STATES])
+    on_law = np.isin(states, [STATE_CODES[st] for st in _ON_LAW])
+    at_rest = np.isin(states, [STATE_CODES[st] for st in _AT_REST])
     speed = cols_run[:, cc.C_SPEED]
     clear = cols_run[:, cc.C_CLEAR]
     moving = moving_code & (speed > 1e-6)

@@ -50,13 +50,17 @@ def _final_sign(qd0: np.ndarray, qdd0: np.ndarray, coeffs: np.ndarray, T: float)
     return np.where(out == 0, np.sign(c5), out)
 
 
+#: Instants of the Simpson integral of a quintic stop's swept distance (odd).
+N_DISTANCE = 41
+
+
 class QuinticStop(Stop):
     """The joint-space quintic stop of approach (2)."""
 
     approach = "quintic"
 
     def __init__(self, robot: RobotModel, t_start: float, q0: np.ndarray, qd0: np.ndarray,
-                 qdd0: np.ndarray, t_s: float, gamma_at_start: float, *, n_distance: int = 41,
+                 qdd0: np.ndarray, t_s: float, gamma_at_start: float, *, n_distance: int = N_DISTANCE,
                  chain=None) -> None:
         self.robot = robot
         self.chain = chain
@@ -110,7 +114,7 @@ class QuinticStop(Stop):
         if self.chain is not None and _quintic_kernel.stopping_distance is not None:
             return _quintic_kernel.stopping_distance(self.chain, self.robot.ssl_point_index, self.robot.ssl_radii,
                                                      self.q0, self.qd0, self.qdd0, self.t_s, self.n_distance,
-                                                     getattr(self.robot, "cap_speed", "end_caps") == "capsule")
+                                                     self.robot.cap_speed == "capsule")
         return swept_distance(self, self.robot, self.chain)
 
     @property
@@ -127,8 +131,9 @@ class QuinticStop(Stop):
 
 
 def swept_distance(stop: Stop, robot: RobotModel, chain) -> np.ndarray:
-    """S_s of eq. (3) for a joint-space stop: Simpson's rule over the end-cap speeds of eq. (8)
-    at ``stop.n_distance`` instants of ``stop.joint_state``, shape (n_ssl,)."""
+    """S_s of eq. (3) for a joint-space stop: Simpson's rule over the SSL speeds of
+    :func:`~safestop.robot.kinematics.end_cap_speed` (eq. (8), or the capsule bound) at
+    ``stop.n_distance`` instants of ``stop.joint_state``, shape (n_ssl,)."""
     t = stop.t_start + np.linspace(0.0, stop.t_s, stop.n_distance)
     q, qd, _ = stop.joint_state(t)
     if chain is not None:
