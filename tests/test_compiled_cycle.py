@@ -189,7 +189,8 @@ def test_a_study_run_twice_gives_the_same_rows_apart_from_timings(tmp_path):
 
 def test_a_scalar_drive_limit_runs_compiled_as_on_the_python_cycle():
     # The controller broadcasts a scalar limit to every joint; the compiled loop must too.
-    runs = [_run(0, "path_consistent", "paper", compiled, 2.0, drive_limit=lambda t: 30.0) for compiled in (None, False)]
+    runs = [_run(0, "path_consistent", "paper", compiled, 2.0, drive_limit=lambda t: 30.0)
+            for compiled in (None, False)]
     assert runs[0].summary["cycle_path"] == "compiled"
     _assert_same_run(*runs)
     assert runs[1].summary["saturated_cycles"] > 0  # the limit binds
