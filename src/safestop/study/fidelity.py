@@ -213,8 +213,7 @@ def _open_store(out: Path, name: str, n: int | None) -> _Store:
         # Rows stored before cell keys existed match by their configuration hash only, which the
         # next new configuration field changes: give them their key now, so they stay reusable.
         for r in done.values():
-            r.setdefault("cell_key", key)
-            if not r["cell_key"]:
+            if not r.get("cell_key"):
                 r["cell_key"] = key
         tmp = path.with_suffix(".jsonl.tmp")
         tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
