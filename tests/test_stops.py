@@ -336,3 +336,107 @@ def test_the_violation_kept_from_the_search_equals_a_fresh_test(path_dynamics, c
     fresh = make(path_dynamics, constraints, gamma, 0.15, 0.05)
     assert p.violation(t) == pytest.approx(fresh.violation(t), rel=0, abs=1e-14)
     assert p.violation(t) <= 0.0
+
+
+def _eager_search(p, grid, tol, hint):
+    """The quintic search with every feasibility test evaluated in full: the specification that
+    the compiled search, with its sign-only early tests and lazy regula falsi values, must equal."""
+    from safestop.stops.quintic import _coarse
+
+    def full(t):
+        return float(p.violation_many(np.array([t]))[0])
+
+    grid = _coarse(grid)
+    for idx, g in enumerate(grid):
+        v = full(g)
+        if v > 0.0:
+            continue
+        if idx == 0:
+            return g
+        lo, vlo, hi, vhi = grid[idx - 1], None, g, v
+        if lo < hint < hi:
+            d, a, below = tol, hint - tol, False
+            while a > lo:
+                va = full(a)
+                if va > 0.0:
+                    lo, vlo, below = a, va, d == tol
+                    break
+                hi, vhi = a, va
+                d *= 4.0
+                a = hint - d
+            if below:
+                d, b = tol, hint + tol
+                while b < hi:
+                    vb = full(b)
+                    if vb <= 0.0:
+                        hi, vhi = b, vb
+                        break
+                    lo, vlo = b, vb
+                    d *= 4.0
+                    b = hint + d
+        if vlo is None and hi - lo > tol:
+            vlo = full(lo)
+        side = 0
+        while hi - lo > tol:
+            w = hi - lo
+            if w > 4 * tol and vhi != vlo:
+                t = min(max(hi - vhi * w / (vhi - vlo), lo + 0.1 * w), hi - 0.1 * w)
+            else:
+                t = 0.5 * (lo + hi)
+            vt = full(t)
+            if vt <= 0.0:
+                hi, vhi = t, vt
+                if side == 1:
+                    vlo *= 0.5
+                side = 1
+            else:
+                lo, vlo = t, vt
+                if side == -1:
+                    vhi *= 0.5
+                side = -1
+        return hi
+    return None
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@settings(max_examples=80, deadline=None)
+@given(st.floats(0.02, 0.95), st.floats(0.0, 0.6), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
+       st.sampled_from(["paper", "franka"]))
+def test_the_compiled_quintic_search_equals_the_search_with_every_test_in_full(path_dynamics, panda, gamma, gd,
+                                                                              gdd, rel, cset):
+    cs = constraint_set(cset, panda)
+    grid = ExactSolver().grid
+    cold = _quintic(path_dynamics, cs, gamma, gd, gdd).first_feasible(grid, 1e-5)[0]
+    # A hint near the answer (the closed loop's case, bracketed in steps of tol), one off by a
+    # lot (a wide bracket: regula falsi needs the lazily computed values), and none.
+    for hint in (cold * (1 + rel * 1e-3), cold * (1 + rel), 0.0):
+        p = _quintic(path_dynamics, cs, gamma, gd, gdd)
+        t, ok, _ = p.first_feasible(grid, 1e-5, hint)
+        ref = _eager_search(_quintic(path_dynamics, cs, gamma, gd, gdd), grid, 1e-5, hint)
+        assert ok == (ref is not None)
+        if ok:
+            assert t == ref
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@settings(max_examples=150, deadline=None)
+@given(st.floats(0.02, 0.95), st.floats(0.0, 0.6), st.floats(-1.0, 1.0), st.floats(0.005, 0.5),
+       st.integers(0, 19), st.sampled_from(["paper", "franka"]))
+def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_below(path_dynamics, panda, gamma,
+                                                                                    gd, gdd, t_s, first, cset):
+    from safestop.stops import _quintic_kernel as qk
+
+    p = _quintic(path_dynamics, constraint_set(cset, panda), gamma, gd, gdd)
+    nq = p.q0.size
+    b = [np.empty((qk._BLOCK, nq)) for _ in range(5)]
+    work = np.empty((15 + 15 * nq, qk._BLOCK))
+    args = (p.chain._table, p.chain.gravity, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max,
+            p._u, t_s)
+    probe = np.full(qk._BLOCK + 1, first, dtype=np.int64)
+    early = qk._violation_probed(*args, True, *b, probe, work)
+    full = qk._violation_probed(*args, False, *b, probe, work)
+    assert full == float(p.violation_many(np.array([t_s]))[0])  # any evaluation order, the same max
+    assert (early > 0.0) == (full > 0.0)
+    assert early <= full
+    if full <= 0.0:
+        assert early == full

@@ -64,16 +64,47 @@ if njit is not None:
             qdd[m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
         return q, qd, qdd
 
-    from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch
+    from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
     _BLOCK = 5
 
     @njit(cache=True)
-    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out):
+    def _instant(q0, v0, a0, T, c3, c4, c5, u, j, k, bq, bqd, bqdd, bs):
+        """Write the state of the stop at instant ``u[j] T`` into row ``k`` of the block."""
+        nq = q0.shape[0]
+        tau = u[j] * T
+        for m in range(nq):
+            bq[k, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
+            v = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
+            bqd[k, m] = v
+            bqdd[k, m] = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
+            if j == u.shape[0] - 1:
+                # Sign of the motion just before rest: first non-zero derivative.
+                jerk = 6 * c3[m] + 24 * c4[m] * T + 60 * c5[m] * T * T
+                snap = 24 * c4[m] + 120 * c5[m] * T
+                if jerk != 0.0:
+                    sg = 1.0 if jerk > 0 else -1.0
+                elif snap != 0.0:
+                    sg = -1.0 if snap > 0 else 1.0
+                else:
+                    sg = 1.0 if c5[m] > 0 else (-1.0 if c5[m] < 0 else 0.0)
+            else:
+                sg = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+            bs[k, m] = sg
+
+    @njit(cache=True)
+    def _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out,
+                          probe, work):
         """max ratio - 1 of the quintic stop of duration T.
 
-        The instants are evaluated in blocks of ``_BLOCK`` (one batched RNEA each); with
-        ``early`` the test stops after the first block that violates a limit.
+        The value is a max, so the order in which the instants are evaluated does not change
+        it. Without ``early`` every instant is evaluated. With ``early`` the test returns at
+        the first violated limit, with a positive number that is a lower bound of the value
+        (its sign is exact): the accelerations first (a polynomial each), then the instant
+        ``probe[0]`` alone (the one that violated last: a too-short stop fails at the same few
+        instants of one search), then the others in blocks of ``_BLOCK`` (one batched RNEA
+        each). ``probe[0]`` is set to the instant found violating; ``probe`` holds at least
+        ``_BLOCK + 1`` integers; ``work`` is the RNEA's work array (15 + 15 nq, ``_BLOCK``).
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
@@ -85,53 +116,58 @@ if njit is not None:
             c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
             c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
         worst = -1.0
+        for j in range(n_inst):
+            tau = u[j] * T
+            for m in range(nq):
+                acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
+                r = abs(acc) / qdd_max[m]
+                if r > worst:
+                    worst = r
+        if early and worst > 1.0:
+            return worst - 1.0
+        skip = -1
         if early:
-            # The accelerations cost a polynomial each, the torques an RNEA: test them first.
-            for j in range(n_inst):
-                tau = u[j] * T
-                for m in range(nq):
-                    acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
-                    r = abs(acc) / qdd_max[m]
-                    if r > worst:
-                        worst = r
+            jp = probe[0]
+            _instant(q0, v0, a0, T, c3, c4, c5, u, jp, 0, bq, bqd, bqdd, bs)
+            rnea_batch_into(table, gravity, bq[:1], bqd[:1], bqdd[:1], bs[:1], FRICTION_GIVEN_SIGN, out[:1], work)
+            for m in range(nq):
+                r = abs(out[0, m]) / tau_max[m]
+                if r > worst:
+                    worst = r
             if worst > 1.0:
                 return worst - 1.0
+            skip = jp
         block = bq.shape[0]
-        for j0 in range(0, n_inst, block):
-            nb = min(block, n_inst - j0)
-            for k in range(nb):
-                j = j0 + k
-                tau = u[j] * T
-                for m in range(nq):
-                    bq[k, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
-                    v = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
-                    bqd[k, m] = v
-                    acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
-                    bqdd[k, m] = acc
-                    if j == n_inst - 1:
-                        jerk = 6 * c3[m] + 24 * c4[m] * T + 60 * c5[m] * T * T
-                        snap = 24 * c4[m] + 120 * c5[m] * T
-                        if jerk != 0.0:
-                            sg = 1.0 if jerk > 0 else -1.0
-                        elif snap != 0.0:
-                            sg = -1.0 if snap > 0 else 1.0
-                        else:
-                            sg = 1.0 if c5[m] > 0 else (-1.0 if c5[m] < 0 else 0.0)
-                    else:
-                        sg = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-                    bs[k, m] = sg
-                    r = abs(acc) / qdd_max[m]
-                    if r > worst:
-                        worst = r
-            rnea_batch(table, gravity, bq[:nb], bqd[:nb], bqdd[:nb], bs[:nb], FRICTION_GIVEN_SIGN, out[:nb])
+        j = 0
+        while j < n_inst:
+            nb = 0
+            while nb < block and j < n_inst:
+                if j != skip:
+                    _instant(q0, v0, a0, T, c3, c4, c5, u, j, nb, bq, bqd, bqdd, bs)
+                    probe[1 + nb] = j
+                    nb += 1
+                j += 1
+            rnea_batch_into(table, gravity, bq[:nb], bqd[:nb], bqdd[:nb], bs[:nb], FRICTION_GIVEN_SIGN, out[:nb],
+                            work)
             for k in range(nb):
                 for m in range(nq):
                     r = abs(out[k, m]) / tau_max[m]
                     if r > worst:
                         worst = r
+                        if early and r > 1.0:
+                            probe[0] = probe[1 + k]
             if early and worst > 1.0:
                 return worst - 1.0
         return worst - 1.0
+
+    @njit(cache=True)
+    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out):
+        """:func:`_violation_probed` probing the first instant after the start."""
+        probe = np.empty(bq.shape[0] + 1, dtype=np.int64)
+        probe[0] = min(1, u.shape[0] - 1)
+        work = np.empty((15 + 15 * q0.shape[0], bq.shape[0]))
+        return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs,
+                                 out, probe, work)
 
     @njit(cache=True)
     def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out, capsule=False):
@@ -197,17 +233,26 @@ if njit is not None:
         bqdd = np.empty((_BLOCK, nq))
         bs = np.empty((_BLOCK, nq))
         out = np.empty((_BLOCK, nq))
+        probe = np.empty(_BLOCK + 1, dtype=np.int64)
+        probe[0] = min(1, u.shape[0] - 1)
+        work = np.empty((15 + 15 * nq, _BLOCK))
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
-            v = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], True,
-                           bq, bqd, bqdd, bs, out)
+            v = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], True,
+                                  bq, bqd, bqdd, bs, out, probe, work)
             if v <= 0.0:
                 # A feasible test ran to the end, so v is the exact violation at grid[idx].
                 if idx == 0:
                     return grid[0], True, evals, v
                 lo = grid[idx - 1]
-                vlo = math.nan  # the infeasible side's exact violation, computed when needed
+                # Every test is a sign test that stops at the first violated instant. The
+                # infeasible side's exact violation is computed only when regula falsi needs it
+                # (a wide bracket); ``scale`` keeps the Illinois halvings it would have had.
+                # The tested instants, and so t_s, are those of evaluating every test in full.
+                vlo = math.nan
+                lo_exact = False
+                scale = 1.0
                 hi = grid[idx]
                 vhi = v
                 v_hi = v  # exact (vhi is scaled by the Illinois steps)
@@ -219,11 +264,11 @@ if njit is not None:
                     a = hint - d
                     first_below_infeasible = False
                     while a > lo:
-                        va = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, False,
-                                        bq, bqd, bqdd, bs, out)
+                        va = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, True,
+                                               bq, bqd, bqdd, bs, out, probe, work)
                         evals += 1
                         if va > 0.0:
-                            lo, vlo = a, va
+                            lo, lo_exact, scale = a, False, 1.0
                             first_below_infeasible = d == tol
                             break
                         hi, vhi, v_hi = a, va, va
@@ -234,41 +279,43 @@ if njit is not None:
                         d = tol
                         b = hint + d
                         while b < hi:
-                            vb = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, False,
-                                            bq, bqd, bqdd, bs, out)
+                            vb = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, True,
+                                                   bq, bqd, bqdd, bs, out, probe, work)
                             evals += 1
                             if vb <= 0.0:
                                 hi, vhi, v_hi = b, vb, vb
                                 break
-                            lo, vlo = b, vb
+                            lo, lo_exact, scale = b, False, 1.0
                             d *= 4.0
                             b = hint + d
-                if math.isnan(vlo) and hi - lo > tol:
-                    # No early exit: regula falsi needs the value, not just its sign.
-                    vlo = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo, False,
-                                     bq, bqd, bqdd, bs, out)
-                    evals += 1
                 side = 0
                 while hi - lo > tol:
                     w = hi - lo
+                    if w > 4 * tol and not lo_exact:
+                        vlo = scale * _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo,
+                                                        False, bq, bqd, bqdd, bs, out, probe, work)
+                        lo_exact = True
+                        evals += 1
                     if w > 4 * tol and vhi != vlo:
                         t = hi - vhi * w / (vhi - vlo)
                         t = min(max(t, lo + 0.1 * w), hi - 0.1 * w)
                     else:
                         t = 0.5 * (lo + hi)
                     evals += 1
-                    vt = _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, False,
-                                    bq, bqd, bqdd, bs, out)
+                    vt = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, True,
+                                           bq, bqd, bqdd, bs, out, probe, work)
                     if vt <= 0.0:
                         hi = t
                         vhi = vt
                         v_hi = vt
                         if side == 1:
-                            vlo *= 0.5
+                            if lo_exact:
+                                vlo *= 0.5
+                            else:
+                                scale *= 0.5
                         side = 1
                     else:
-                        lo = t
-                        vlo = vt
+                        lo, lo_exact, scale = t, False, 1.0
                         if side == -1:
                             vhi *= 0.5
                         side = -1
