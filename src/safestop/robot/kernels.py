@@ -52,8 +52,10 @@ NCOL = 59
 
 AXIS_X, AXIS_Y, AXIS_Z, AXIS_GENERAL = 0, 1, 2, 3
 
-#: ``friction`` argument of :func:`rnea_batch`.
-FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = 0, 1, 2
+#: ``friction`` argument of :func:`rnea_batch`. NumPy integers, not Python ones: Numba types a
+#: global Python int passed to a jitted function as a literal and compiles a copy of the callee
+#: for each value (seconds of first-run compilation each); an ``int64`` shares one.
+FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), np.int64(2)
 
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)
 # stored as a float, columns 1:4 the frame origin in that joint's frame.

@@ -324,23 +324,29 @@ if njit is not None:
             if state == MOVING or state == RESUMING:
                 if law_state(kind, st[S_LAW_T0], st[S_LAW_G0], st[S_LAW_RATE], st[S_LAW_BLEND], t)[0] >= 1.0 - 1e-12:
                     return k, NEEDS_PYTHON
-                check(ip, fp, st, t, kind, st[S_LAW_T0], st[S_LAW_G0], st[S_LAW_RATE], st[S_LAW_BLEND], q, ha, hb,
-                      hr, stamp, waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
-                      table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out)
-                if out[0] == 0.0 or out[4] < 0.0:
-                    return k, NEEDS_PYTHON
                 checked = True
+                c_kind, c_t0, c_g0, c_rate, c_blend = kind, st[S_LAW_T0], st[S_LAW_G0], st[S_LAW_RATE], st[S_LAW_BLEND]
             elif state == STOPPED:
                 if st[S_REST_GAMMA] >= 1.0 - 1e-12:
                     return k, NEEDS_PYTHON
-                check(ip, fp, st, t, LAW_RESUME, t, st[S_REST_GAMMA], fp[F_RATE], fp[F_BLEND], q, ha, hb, hr,
-                      stamp, waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
-                      table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out)
+                checked = True
+                # The resume law as it would start now (Supervisor._resume_check).
+                c_kind, c_t0, c_g0, c_rate, c_blend = LAW_RESUME, t, st[S_REST_GAMMA], fp[F_RATE], fp[F_BLEND]
+            else:
+                c_kind, c_t0, c_g0, c_rate, c_blend = 0, 0.0, 0.0, 0.0, 0.0
+            if checked:
+                # One call site: Numba compiles ``check`` once (a constant argument, such as the
+                # resume law's kind, would make it compile a second, literal-typed copy).
+                check(ip, fp, st, t, c_kind, c_t0, c_g0, c_rate, c_blend, q, ha, hb, hr, stamp, waypoints, delta, h,
+                      A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid, table, gravity, points, ssl_idx, r_v,
+                      pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out)
                 if out[0] == 0.0:
                     return k, NEEDS_PYTHON
-                if not out[4] < 0.0 and out[4] >= fp[F_HYST]:
-                    return k, NEEDS_PYTHON  # clear: the supervisor resumes (or starts its dwell)
-                checked = True
+                if state == STOPPED:
+                    if not out[4] < 0.0 and out[4] >= fp[F_HYST]:
+                        return k, NEEDS_PYTHON  # clear: the supervisor resumes (or starts its dwell)
+                elif out[4] < 0.0:
+                    return k, NEEDS_PYTHON
             # --- no decision this cycle: commit the check ---------------------------------
             if checked:
                 ts = out[1]
