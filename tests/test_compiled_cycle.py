@@ -136,6 +136,18 @@ def test_the_compiled_cycle_takes_the_fault_hooks_and_fail_safe_stops(approach, 
         assert sum(b.summary["stops_fail_safe"] for b in results[1::2]) > 0
 
 
+
+def test_the_injected_count_covers_the_simulated_cycles_only():
+    # The compiled loop's observations are prepared a chunk ahead, so the filter also sees cycles
+    # beyond the end of a run that completes; the simulation counts only the cycles it ran.
+    world = World(CFG, ROBOT, make_human(CFG))
+    runs = [_run(0, "path_consistent", "paper", compiled, 60.0, injection=get_fault("latency_15ms").inject(world))
+            for compiled in (None, False)]
+    for r in runs:
+        assert r.summary["completed"]
+        assert r.summary["human_filter_cycles"] == r.summary["cycles"]  # a constant latency: every cycle
+    assert runs[0].summary["cycle_path"] == "compiled"
+
 def test_a_measurement_filter_falls_back_to_the_python_cycle_and_says_why():
     world = World(CFG, ROBOT, make_human(CFG))
     inj = get_fault("tracking_offset").inject(world)

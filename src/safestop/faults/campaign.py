@@ -108,6 +108,16 @@ def _trajectory(cfg_json: str, seed: int):
     return sample, PathDynamics(w.robot, sample.path)
 
 
+def _injected(inj, summary: dict) -> int:
+    """Faults injected in the simulated cycles: for a human filter, the cycles whose observation it
+    replaced or dropped, counted by the simulation (the filter's own counter also counts the
+    observations the compiled loop prepared beyond the end of the run); otherwise the injecting
+    object's counter (faulty solver answers, measurement offsets)."""
+    if inj.human_filter is not None:
+        return int(summary["human_filter_cycles"])
+    return int(getattr(inj.counter, "injected", 0)) if inj.counter is not None else 0
+
+
 def run_task(cfg_json: str, settings: CampaignSettings, task: CampaignTask) -> dict:
     """Run one simulation of the campaign and return its row."""
     from safestop.factory import library_supervisor, make_options, make_solver_from, make_supervisor_settings
@@ -140,7 +150,7 @@ def run_task(cfg_json: str, settings: CampaignSettings, task: CampaignTask) -> d
     row = {"fault": fault.name, "group": fault.group, "label": fault.label, "assumptions": fault.assumptions,
            "supervisor": settings.supervisor,
            "approach": s["approach"], "constraints": s["constraints"], "solver": s["solver"], "seed": task.seed,
-           "injected": int(getattr(inj.counter, "injected", 0)) if inj.counter is not None else 0,
+           "injected": _injected(inj, s),
            "drive_scale": inj.drive_scale, "plan_tau_scale": inj.tau_scale}
     row.update({k: s[k] for k in METRICS})
     row.update(_contact_measures(res.series))

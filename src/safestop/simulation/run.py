@@ -227,6 +227,10 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     stop_reasons: dict[str, int] = {}
     rest_monitor = sup.settings.rest_speed_limit is not None
     table = _HumanTable(human, dt)
+    # Cycles whose observation the human filter replaced (or dropped). Counted here, over the
+    # cycles simulated, because the compiled loop's observations are prepared a chunk ahead:
+    # a filter's own counter also counts the cycles prepared beyond the run's end.
+    altered = np.zeros(n_max, dtype=np.bool_)
 
     why_not = cc.unsupported_reason(sup, options, plant, ctrl) if options.compiled is not False else "off"
     if not why_not and use_kernels is False:
@@ -248,7 +252,11 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     def observe(k: int, t: float):
         h_a, h_b, h_r = table.at(k, t)
         obs = HumanObservation(h_a, h_b, h_r, t)
-        return (h_a, h_b, h_r), (human_filter(t, obs) if human_filter is not None else obs)
+        if human_filter is None:
+            return (h_a, h_b, h_r), obs
+        seen = human_filter(t, obs)
+        altered[k] = seen is not obs
+        return (h_a, h_b, h_r), seen
 
     def prepare_chunk(k: int) -> None:
         nonlocal chunk0, chunk_end, chunk_seen, chunk_drive
@@ -428,6 +436,7 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
         "max_rest_speed": float(max_rest_speed),
         **_supervisor_counters(sup, robot, constraints, path, chain, options.verify_stops),
         "cycles": int(n_run),
+        "human_filter_cycles": int(altered[:n_run].sum()),
         "compiled_cycles": int(compiled_cycles),
         "cycle_path": "compiled" if loop is not None else f"reference ({why_not})",
         "wall_seconds": float(wall),
