@@ -1,6 +1,6 @@
 """Supervisor.update latency percentiles beside the machine's own jitter, in one loop.
 
-    python benchmarks/bench_update_jitter.py [--cycles 11000] [--approach path_consistent]
+    python benchmarks/bench_update_jitter.py [--cycles 11000] [--approach path_consistent] [--gc on|off]
 
 A user's control loop calls ``Supervisor.update`` once per cycle. Its p99 / median ratio mixes
 what the code does (a slower check now and then) with what the machine does (preemption,
@@ -9,12 +9,16 @@ fixed piece of Python work of about the same median duration, interleaved with t
 both see the same machine. The library's supervisor runs with its safe defaults, the default
 person walks, and the robot follows its command exactly (as ``bench_throughput.py update``).
 Prints median, p99, p99.9 and p99 / median for both, and which states the slow updates were in.
+``--gc off`` runs the timed pass as a real-time loop would: Python's cyclic garbage collector
+frozen (``gc.freeze()``) and disabled during the loop (reference counting still frees what the update
+allocates; the objects the pass left in reference cycles are counted and printed).
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import gc
 import time
 
 import numpy as np
@@ -37,6 +41,8 @@ def main() -> None:
     ap.add_argument("--approach", default="path_consistent")
     ap.add_argument("--constraints", default="paper")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--gc", choices=["on", "off"], default="on",
+                    help="off: the cyclic garbage collector frozen and disabled during the timed pass")
     args = ap.parse_args()
     cfg = default_config()
     robot = make_robot(cfg)
@@ -71,7 +77,18 @@ def main() -> None:
 
     upd, ref, _ = one_pass(10)
     n_work = max(1, int(round(10 * np.median(upd) / np.median(ref))))
-    upd, ref, states = one_pass(n_work)
+    if args.gc == "off":
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+    try:
+        upd, ref, states = one_pass(n_work)
+    finally:
+        gc.enable()
+    # With the collector off, what the pass left in reference cycles is still there to count.
+    left = gc.collect() if args.gc == "off" else 0
+    print(f"garbage collector {args.gc} during the timed pass"
+          + (f"; it left {left} objects in reference cycles" if args.gc == "off" else ""))
     print(f"{len(upd)} cycles, approach {args.approach}, {args.constraints} limits, seed {args.seed}; "
           f"fixed work: {n_work} small NumPy expressions per cycle")
     print(f"{'':24s} {'median':>8s} {'p99':>8s} {'p99.9':>8s} {'p99/median':>11s}")
