@@ -322,7 +322,6 @@ class TimeOptimalStopProblem(StopProblem):
             return self.fallback.ratios(t_s)
         st = self.braking
         t = st.t_start + np.concatenate([st._t[:-1], [st.t_s]])
-        q, qd, qdd = st.joint_state(t)
         g, gd, gdd = st._path_state(t)
         gdd[-1] = st._a[-1] + st._j[-1] * st._dt[-1]
         tau = self.pd.torque(g, gd, gdd, np.ones_like(g))
