@@ -13,9 +13,9 @@ of :class:`~safestop.robot.chain.SerialChain` (``chain._table``, ``chain.gravity
 - :func:`plant_step`: the plant's semi-implicit Euler sub-steps (:meth:`Plant.step`).
 
 They are ``njit`` functions (callable from other ``njit`` code); the caller passes a work array
-from :func:`aba_workspace` and the outputs. none of them allocates;
-:func:`computed_torque` takes its inverse dynamics from ``kernels.rnea_batch_into``. With Numba missing or
-disabled (``SAFESTOP_NO_NUMBA=1``) they are the same code as plain, slow Python.
+from :func:`aba_workspace` and the outputs, and none of them allocates. :func:`computed_torque`
+takes its inverse dynamics from ``kernels.rnea_batch_into``. With Numba missing or disabled
+(``SAFESTOP_NO_NUMBA=1``) they are the same code as plain, slow Python.
 
 Frames and spatial vectors follow Featherstone, in each joint's (link's) frame: motion
 (w, v) and force (n, f), angular part first, referred to the joint origin.

@@ -20,37 +20,6 @@ njit = optional_njit()
 if njit is not None:
 
     @njit(cache=True)
-    def _sample(q0, v0, a0, ts, u, q, qd, qdd, sign):
-        n_inst = u.shape[0]
-        nq = q0.shape[0]
-        for b in range(ts.shape[0]):
-            T = ts[b]
-            for m in range(nq):
-                c3 = -6.0 * v0[m] / T**2 - 1.5 * a0[m] / T
-                c4 = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
-                c5 = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
-                for j in range(n_inst):
-                    r = b * n_inst + j
-                    tau = u[j] * T
-                    q[r, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3 + tau * (c4 + tau * c5))))
-                    v = v0[m] + tau * (a0[m] + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
-                    qd[r, m] = v
-                    qdd[r, m] = a0[m] + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
-                    if j == n_inst - 1:
-                        # Sign of the motion just before rest: first non-zero derivative.
-                        jerk = 6 * c3 + 24 * c4 * T + 60 * c5 * T * T
-                        snap = 24 * c4 + 120 * c5 * T
-                        if jerk != 0.0:
-                            s = 1.0 if jerk > 0 else -1.0
-                        elif snap != 0.0:
-                            s = -1.0 if snap > 0 else 1.0
-                        else:
-                            s = 1.0 if c5 > 0 else (-1.0 if c5 < 0 else 0.0)
-                    else:
-                        s = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-                    sign[r, m] = s
-
-    @njit(cache=True)
     def horner(poly, tau):  # noqa: F811
         """(q, qd, qdd) at tau of the polynomials with coefficients ``poly`` (6, nq), lowest first."""
         nq = poly.shape[1]
@@ -67,6 +36,14 @@ if njit is not None:
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
     _BLOCK = 5
+
+    @njit(cache=True)
+    def _coefficients(v0, a0, T, c3, c4, c5):
+        """(c3, c4, c5) of the return-to-start quintic of duration T, written into the arrays."""
+        for m in range(v0.shape[0]):
+            c3[m] = -6.0 * v0[m] / T**2 - 1.5 * a0[m] / T
+            c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
+            c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
 
     @njit(cache=True)
     def _instant(q0, v0, a0, T, c3, c4, c5, u, j, k, bq, bqd, bqdd, bs):
@@ -93,6 +70,18 @@ if njit is not None:
             bs[k, m] = sg
 
     @njit(cache=True)
+    def _sample(q0, v0, a0, ts, u, q, qd, qdd, sign):
+        n_inst = u.shape[0]
+        nq = q0.shape[0]
+        c3 = np.empty(nq)
+        c4 = np.empty(nq)
+        c5 = np.empty(nq)
+        for b in range(ts.shape[0]):
+            _coefficients(v0, a0, ts[b], c3, c4, c5)
+            for j in range(n_inst):
+                _instant(q0, v0, a0, ts[b], c3, c4, c5, u, j, b * n_inst + j, q, qd, qdd, sign)
+
+    @njit(cache=True)
     def _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out,
                           probe, work):
         """max ratio - 1 of the quintic stop of duration T.
@@ -111,10 +100,7 @@ if njit is not None:
         c3 = np.empty(nq)
         c4 = np.empty(nq)
         c5 = np.empty(nq)
-        for m in range(nq):
-            c3[m] = -6.0 * v0[m] / T**2 - 1.5 * a0[m] / T
-            c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
-            c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
+        _coefficients(v0, a0, T, c3, c4, c5)
         worst = -1.0
         for j in range(n_inst):
             tau = u[j] * T
@@ -176,14 +162,15 @@ if njit is not None:
         nq = q0.shape[0]
         q = np.empty((n, nq))
         qd = np.empty((n, nq))
+        c3 = np.empty(nq)
+        c4 = np.empty(nq)
+        c5 = np.empty(nq)
+        _coefficients(v0, a0, T, c3, c4, c5)
         for m in range(nq):
-            c3 = -6.0 * v0[m] / T**2 - 1.5 * a0[m] / T
-            c4 = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
-            c5 = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
             for j in range(n):
                 tau = T * j / (n - 1)
-                q[j, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3 + tau * (c4 + tau * c5))))
-                qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+                q[j, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
+                qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
         n_pts = points.shape[0]
         pos = np.empty((n, n_pts, 3))
         vel = np.empty((n, n_pts, 3))
