@@ -1,0 +1,102 @@
+"""Approach (2)'s stop-time search and swept distance, per supervisor state, on captured states.
+
+    python benchmarks/bench_quintic_search.py [--seeds 0 1] [--constraints paper franka] [--time-cap 10]
+
+Runs the study's closed loop on the Python cycle (``compiled=False``) for each seed and constraint
+set, capturing the arguments of every quintic search (``QuinticStopProblem.first_feasible``) with
+the supervisor's state at that cycle. Then replays each captured search through the compiled
+kernel (``_quintic_kernel.first_feasible``, as the compiled cycle calls it) and the swept distance
+of the stop found (``_quintic_kernel.stopping_distance``), one call at a time, and prints per
+state: the number of searches, the median and mean search time, the mean number of feasibility
+tests, and the mean swept-distance time. The Python call overhead (about 1-2 us) is included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+
+import numpy as np
+
+import safestop.supervisor.supervisor as sup_module
+from safestop.config import default_config
+from safestop.factory import (
+    make_constraints,
+    make_generator,
+    make_human,
+    make_options,
+    make_robot,
+    make_solver_from,
+    make_supervisor_settings,
+)
+from safestop.simulation.run import simulate
+from safestop.stops import _quintic_kernel as qk
+from safestop.stops.quintic import N_DISTANCE, QuinticStopProblem, _coarse
+
+
+def _capture(robot, cfg, seeds, cset, time_cap):
+    """(state, chain, args of the compiled search) of every quintic search of the runs."""
+    captured = []
+    state = [None]
+    update, search = sup_module.Supervisor.update, QuinticStopProblem.first_feasible
+
+    def traced_update(self, *a, **k):
+        state[0] = self.state.name.lower()
+        return update(self, *a, **k)
+
+    def traced_search(self, grid, tol, hint=None):
+        captured.append((state[0], self.chain, (self.q0.copy(), self.qd0.copy(), self.qdd0.copy(),
+                                                self.constraints.tau_max, self.constraints.qdd_max, self._u,
+                                                _coarse(grid), tol, hint or 0.0)))
+        return search(self, grid, tol, hint)
+
+    sup_module.Supervisor.update, QuinticStopProblem.first_feasible = traced_update, traced_search
+    try:
+        gen = make_generator(cfg, robot)
+        for seed in seeds:
+            opts = make_options(cfg)
+            opts.compiled, opts.verify_stops, opts.time_cap = False, False, time_cap
+            simulate(robot, gen.sample(seed).path, make_constraints(cfg, robot, cset), "quintic",
+                     make_solver_from(cfg), human=make_human(cfg), settings=make_supervisor_settings(cfg),
+                     options=opts)
+    finally:
+        sup_module.Supervisor.update, QuinticStopProblem.first_feasible = update, search
+    return captured
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--constraints", nargs="+", default=["paper", "franka"])
+    ap.add_argument("--time-cap", type=float, default=10.0)
+    args = ap.parse_args()
+    if qk.first_feasible is None:
+        raise SystemExit("bench_quintic_search.py needs Numba")
+    cfg = default_config()
+    robot = make_robot(cfg)
+    idx, radii = robot.ssl_point_index, robot.ssl_radii
+    print(f"seeds {args.seeds}, time cap {args.time_cap} s, study configuration, exact solver")
+    print(f"{'set':7s} {'state':9s} {'searches':>8s} {'median us':>9s} {'mean us':>8s} {'tests':>6s} "
+          f"{'distance us':>11s}")
+    for cset in args.constraints:
+        captured = _capture(robot, cfg, args.seeds, cset, args.time_cap)
+        _, chain, a = captured[0]
+        qk.first_feasible(chain, *a)  # compile or load before timing
+        qk.stopping_distance(chain, idx, radii, a[0], a[1], a[2], 0.1, N_DISTANCE)
+        by = defaultdict(list)
+        for state, chain, a in captured:
+            t0 = time.perf_counter()
+            t_s, _, tests, _ = qk.first_feasible(chain, *a)
+            t1 = time.perf_counter()
+            qk.stopping_distance(chain, idx, radii, a[0], a[1], a[2], t_s, N_DISTANCE)
+            t2 = time.perf_counter()
+            by[state].append((t1 - t0, tests, t2 - t1))
+        for state in sorted(by, key=lambda s: -len(by[s])):
+            x = np.array(by[state])
+            print(f"{cset:7s} {state:9s} {len(x):8d} {np.median(x[:, 0]) * 1e6:9.1f} {x[:, 0].mean() * 1e6:8.1f} "
+                  f"{x[:, 1].mean():6.1f} {x[:, 2].mean() * 1e6:11.1f}")
+
+
+if __name__ == "__main__":
+    main()
