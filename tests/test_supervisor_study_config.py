@@ -23,6 +23,17 @@ from safestop.study.runner import Task, run_task
 
 BASELINE = json.loads((Path(__file__).parent / "data" / "study_baseline_3_seeds.json").read_text())["rows"]
 
+#: Columns decided by the plant's chaotic friction band, not by the code: a shift of the initial
+#: configuration by 1e-15 rad moves ``max_tracking_error`` by 7-50 % in 11 of these 12 rows
+#: (``python scripts/tracking_error_sensitivity.py``), and libraries that round differently move it
+#: as much. Only its size is checked: within a factor of 2 of the stored value.
+CHAOTIC = {"max_tracking_error"}
+#: The other columns, relative. The rows were stored to 1e-12 on the machine that wrote them; a
+#: VM whose libraries round differently moved one row's RMS columns by 1e-14 and its worst dense
+#: torque ratio (a maximum over stops that start from the plant's state) by 2e-12
+#: (docs/performance.md, "The reference path").
+RTOL = 1e-9
+
 
 def test_the_study_configuration_sets_the_papers_behaviour():
     s = make_supervisor_settings(default_config())
@@ -44,7 +55,9 @@ def test_study_rows_are_those_of_the_code_before_the_safe_defaults(cfg_json, row
         have = got[key]
         if isinstance(want, float) and math.isnan(want):
             assert isinstance(have, float) and math.isnan(have), key
+        elif key in CHAOTIC:
+            assert 0.5 * want <= have <= 2.0 * want, key
         elif isinstance(want, float):
-            assert have == pytest.approx(want, rel=1e-12, abs=1e-15), key
+            assert have == pytest.approx(want, rel=RTOL, abs=1e-15), key
         else:
             assert have == want, key
