@@ -279,32 +279,6 @@ def test_single_time_fast_path_equals_vectorised_stop(path_dynamics, panda):
                 np.testing.assert_allclose(x, y[0], atol=1e-12)
 
 
-def _polyline_distance_brute_force(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Distance from each row of x to every chord of the polyline (the definition)."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    t = np.clip(((x[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(x[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.integers(0, 10_000), st.floats(1e-4, 0.05))
-def test_nearest_on_polyline_equals_the_chord_distance_near_a_smooth_curve(seed, offset):
-    from safestop.stops.verify import _nearest_on_polyline
-
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, 1001)
-    freq = rng.uniform(0.5, 2.0, size=7)
-    phase = rng.uniform(0, 2 * np.pi, size=7)
-    poly = np.sin(2 * np.pi * freq * s[:, None] + phase)
-    # Points a little off the curve, as a stop is off its path.
-    x = np.sin(2 * np.pi * freq * rng.uniform(0, 1, (50, 1)) + phase) + offset * rng.standard_normal((50, 7))
-    got = _nearest_on_polyline(x, poly)
-    ref = _polyline_distance_brute_force(x, poly)
-    assert np.all(got >= ref - 1e-12)
-    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
-
-
 @settings(max_examples=60, deadline=None)
 @given(st.floats(0.02, 0.95), st.floats(0.05, 0.6), st.floats(-1.0, 1.0), st.floats(-0.5, 0.5),
        st.sampled_from(["paper", "franka"]), st.booleans())
@@ -440,3 +414,16 @@ def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_b
     assert early <= full
     if full <= 0.0:
         assert early == full
+
+
+def test_a_quintic_stops_dense_state_is_its_joint_state_and_coulomb_sign_bit_for_bit(path_dynamics, panda):
+    """The compiled Horner of the dense verifier against the NumPy one, and the sign from its qd."""
+    cs = constraint_set("franka", panda)
+    stop = make_planner("quintic", path_dynamics, cs).problem(1.0, 0.4, 0.1, 0.02).stop(0.3)
+    t = stop.t_start + np.linspace(-0.01, stop.t_s + 0.01, 3001)
+    q, qd, qdd, sign = stop.dense_state(t)
+    tau = np.clip(t - stop.t_start, 0.0, stop.t_s)[:, None]
+    for got, want in zip((q, qd, qdd), stop._horner(tau)):
+        assert np.array_equal(got, want)
+    want_sign = np.where((t >= stop.t_end)[:, None], stop._final_sign, np.sign(stop._horner(tau)[1]))
+    assert np.array_equal(sign, want_sign)

@@ -14,6 +14,7 @@ first_feasible = None
 violation = None
 stopping_distance = None
 horner = None
+horner_many = None
 
 njit = optional_njit()
 
@@ -31,6 +32,26 @@ if njit is not None:
             q[m] = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
             qd[m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
             qdd[m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
+        return q, qd, qdd
+
+    @njit(cache=True)
+    def horner_many(poly, taus):  # noqa: F811
+        """:func:`horner` at every entry of ``taus`` (T,): (q, qd, qdd), each (T, nq).
+
+        The same operations in the same order as :meth:`QuinticStop._horner` on NumPy arrays,
+        so the same values bit for bit (the tests check it)."""
+        nq = poly.shape[1]
+        n = taus.shape[0]
+        q = np.empty((n, nq))
+        qd = np.empty((n, nq))
+        qdd = np.empty((n, nq))
+        for k in range(n):
+            tau = taus[k]
+            for m in range(nq):
+                c0, c1, c2, c3, c4, c5 = poly[0, m], poly[1, m], poly[2, m], poly[3, m], poly[4, m], poly[5, m]
+                q[k, m] = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+                qd[k, m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
+                qdd[k, m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
         return q, qd, qdd
 
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into

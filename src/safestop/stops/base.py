@@ -38,6 +38,11 @@ class Stop(ABC):
         """sign(qd) for the Coulomb term, (T, nq); at and after the end, the sign of the
         motion just before rest (the limit from inside the stop)."""
 
+    def dense_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd, Coulomb sign) at absolute times ``t``: :meth:`joint_state` and
+        :meth:`coulomb_sign` together, for the dense verifier (subclasses share the work)."""
+        return (*self.joint_state(t), self.coulomb_sign(t))
+
     @abstractmethod
     def stopping_distance(self) -> np.ndarray:
         """S_s,k of eq. (3) for every robot SSL, (n_ssl,)."""

@@ -102,13 +102,18 @@ class QuinticStop(Stop):
         return self._horner(tau)
 
     def joint_state(self, t):
-        tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)[:, None]
-        return self._horner(tau)
+        tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) - self.t_start, 0.0, self.t_s)
+        if _quintic_kernel.horner_many is not None:
+            return _quintic_kernel.horner_many(self._poly, tau)
+        return self._horner(tau[:, None])
 
     def coulomb_sign(self, t):
+        return self.dense_state(t)[3]
+
+    def dense_state(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        _, qd, _ = self.joint_state(t)
-        return np.where((t >= self.t_end)[:, None], self._final_sign, np.sign(qd))
+        q, qd, qdd = self.joint_state(t)
+        return q, qd, qdd, np.where((t >= self.t_end)[:, None], self._final_sign, np.sign(qd))
 
     def stopping_distance(self) -> np.ndarray:
         if self.chain is not None and _quintic_kernel.stopping_distance is not None:

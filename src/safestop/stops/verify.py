@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from safestop.geometry.polyline import distance_to_polyline
 from safestop.paths.quintic_path import QuinticPath
 from safestop.robot.dynamics import rnea_many
 from safestop.robot.kinematics import frame_points
@@ -63,22 +63,6 @@ class StopVerification:
         return bool(ok)
 
 
-def _nearest_on_polyline(x: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Distance from each row of ``x`` (T, d) to the polyline through ``poly`` (n, d).
-
-    The nearest vertex comes from a k-d tree (SciPy), then the distance is refined by
-    projecting onto the two chords beside it, so the result is exact to O(h^2) in the grid.
-    """
-    best, idx = cKDTree(poly).query(x)
-    for off in (-1, 0):
-        i0 = np.clip(idx + off, 0, poly.shape[0] - 2)
-        a, b = poly[i0], poly[i0 + 1]
-        ab = b - a
-        t = np.clip(((x - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(x - (a + t[:, None] * ab), axis=1))
-    return best
-
-
 def _tcp_points(robot: RobotModel, data, q: np.ndarray, chain) -> np.ndarray:
     if chain is not None:
         return chain.point_kinematics(np.ascontiguousarray(q), np.zeros_like(q))[0][:, robot.tcp_point_index]
@@ -94,8 +78,8 @@ def _distance_to_path(robot: RobotModel, data, path: QuinticPath, q: np.ndarray,
     """
     gam = np.linspace(max(g_lo, 0.0), min(g_hi, 1.0), n)
     qp = path.q(gam)
-    dj = _nearest_on_polyline(q, qp)
-    dc = _nearest_on_polyline(_tcp_points(robot, data, q, chain), _tcp_points(robot, data, qp, chain))
+    dj = distance_to_polyline(q, qp)
+    dc = distance_to_polyline(_tcp_points(robot, data, q, chain), _tcp_points(robot, data, qp, chain))
     return float(dj.max()), float(dc.max())
 
 
@@ -135,8 +119,7 @@ def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path:
     """
     n = max(2, int(np.ceil(stop.t_s / resolution)) + 1)
     t = stop.t_start + np.linspace(0.0, stop.t_s, n)
-    q, qd, qdd = stop.joint_state(t)
-    sign = stop.coulomb_sign(t)
+    q, qd, qdd, sign = stop.dense_state(t)
     data = robot.create_data()
     if chain is not None:
         # Compiled RNEA, tested against Pinocchio to 1e-9 (tests/test_chain_kernels.py).
