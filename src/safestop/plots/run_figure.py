@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
 
 from safestop.supervisor.supervisor import STATE_CODES, State  # noqa: E402
 
@@ -25,7 +26,21 @@ def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
 
 def plot_run(series: dict[str, np.ndarray], summary: dict, path: str | Path,
              waypoint_gammas: np.ndarray | None = None) -> Path:
-    """Write the five-panel figure of a run to ``path`` (PNG or PDF by suffix)."""
+    """Write the five-panel figure of a run (:func:`run_figure`) to ``path`` (PNG or PDF by suffix)."""
+    fig = run_figure(series, summary, waypoint_gammas)
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def run_figure(series: dict[str, np.ndarray], summary: dict, waypoint_gammas: np.ndarray | None = None):
+    """The five-panel figure of a run (a Matplotlib ``Figure``; the caller closes it).
+
+    Panels: joint positions, joint velocities, safety-zone radii, stop time, the person's
+    coordinates; the stops (``stopping`` and ``stopped``) shaded, the arrivals at the waypoints
+    (from ``waypoint_gammas``) as vertical lines.
+    """
     t = series["t"]
     stops = _intervals(np.isin(series["state"], list(_STOP_CODES)), t)
     arrivals = []
@@ -49,18 +64,24 @@ def plot_run(series: dict[str, np.ndarray], summary: dict, path: str | Path,
     for k in range(rsz.shape[1]):
         axes[2].plot(t, rsz[:, k], lw=1.1, label=f"$r_{{SZ,{k + 1}}}$")
     axes[2].set_ylabel("safety-zone radius [m]")
-    axes[2].legend(ncol=4, fontsize=7, frameon=False)
+    # A fixed place: "best" searches every vertex of every line (seconds for a long run).
+    axes[2].legend(ncol=4, fontsize=7, frameon=False, loc="upper right")
     axes[3].plot(t, series["t_s"] * 1e3, color="k", lw=1.1)
     axes[3].set_ylabel("stop time $t_s$ [ms]")
     pose = series["human_pose"]
     axes[4].plot(t, pose[:, 0], lw=1.1, label="x")
     axes[4].plot(t, pose[:, 1], lw=1.1, label="y")
     axes[4].set_ylabel("human coordinates [m]")
-    axes[4].legend(ncol=2, fontsize=7, frameon=False)
+    axes[4].legend(ncol=2, fontsize=7, frameon=False, loc="upper right")
     axes[4].set_xlabel("time [s]")
     for ax in axes:
-        for s, e in stops:
-            ax.axvspan(s, e, color="tab:red", alpha=0.13, lw=0)
+        # The stops as one collection per panel, outside the layout: a patch per stop (axvspan)
+        # made a long run's figure take seconds, in drawing and in constrained layout.
+        shade = PolyCollection([[(s, 0.0), (e, 0.0), (e, 1.0), (s, 1.0)] for s, e in stops],
+                               transform=ax.get_xaxis_transform(), facecolors="tab:red", alpha=0.13,
+                               linewidths=0)
+        shade.set_in_layout(False)
+        ax.add_collection(shade, autolim=False)
         for a in arrivals:
             ax.axvline(a, color="k", lw=0.8)
         ax.grid(alpha=0.3, lw=0.5)
@@ -71,7 +92,4 @@ def plot_run(series: dict[str, np.ndarray], summary: dict, path: str | Path,
              f"{summary.get('seed', '?')}: T-TIME {summary.get('t_time', float('nan')):.2f} s, "
              f"{summary.get('r_stops')} stops (shaded)")
     fig.suptitle(title, fontsize=10)
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return fig
