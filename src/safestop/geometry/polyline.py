@@ -90,11 +90,11 @@ if _njit is not None:
                 if d2 < best2 or (d2 == best2 and j < idx):
                     best2, idx = d2, j
                     best = math.sqrt(best2)
-                # Vertices j + 1 .. j + m are at least dist - m step away: skip those farther
-                # than the nearest so far (with a margin against rounding).
+                # Vertex j + k is at least dist - k step away: with m = floor(gap / step), the
+                # vertices j + 1 .. j + m - 1 are farther than the nearest so far (a margin
+                # against rounding is in gap), so the scan goes on at j + m.
                 gap = math.sqrt(d2) - best - 1e-9 * (best + step)
-                m = int(gap / step) if gap > step else 1
-                j += max(m, 1)
+                j += int(gap / step) if gap > step else 1
             guess = idx
             # The two chords beside the nearest vertex.
             for off in (-1, 0):

@@ -21,20 +21,6 @@ njit = optional_njit()
 if njit is not None:
 
     @njit(cache=True)
-    def horner(poly, tau):  # noqa: F811
-        """(q, qd, qdd) at tau of the polynomials with coefficients ``poly`` (6, nq), lowest first."""
-        nq = poly.shape[1]
-        q = np.empty(nq)
-        qd = np.empty(nq)
-        qdd = np.empty(nq)
-        for m in range(nq):
-            c0, c1, c2, c3, c4, c5 = poly[0, m], poly[1, m], poly[2, m], poly[3, m], poly[4, m], poly[5, m]
-            q[m] = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
-            qd[m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
-            qdd[m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
-        return q, qd, qdd
-
-    @njit(cache=True)
     def horner_many(poly, taus):  # noqa: F811
         """:func:`horner` at every entry of ``taus`` (T,): (q, qd, qdd), each (T, nq).
 
@@ -53,6 +39,12 @@ if njit is not None:
                 qd[k, m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
                 qdd[k, m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
         return q, qd, qdd
+
+    @njit(cache=True)
+    def horner(poly, tau):  # noqa: F811
+        """(q, qd, qdd) at tau of the polynomials with coefficients ``poly`` (6, nq), lowest first."""
+        q, qd, qdd = horner_many(poly, np.full(1, tau))
+        return q[0], qd[0], qdd[0]
 
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
