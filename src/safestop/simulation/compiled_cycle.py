@@ -93,6 +93,17 @@ if njit is not None:
     _horner = _quintic_kernel.horner
     _computed_torque = _fd.computed_torque
     _plant_step = _fd.plant_step
+    # ``False`` as a NumPy scalar: typed ``bool``, not as a literal, so the kernels called with it
+    # share the copy compiled for their other call sites.
+    _FULL = np.bool_(False)
+
+    @njit(cache=True)
+    def _copy(dst, src):
+        """``dst[:] = src`` for 1-d arrays of one length, as an element loop: Numba's slice
+        assignment carries a shape-mismatch error whose string formatting costs 4 s of first-run
+        compilation."""
+        for i in range(dst.shape[0]):
+            dst[i] = src[i]
 
     @njit(cache=True)
     def law_state(kind, t0, g0, rate, blend, t):
@@ -143,7 +154,7 @@ if njit is not None:
     def optimal_stop_time(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, buf):
         """t_opt of :class:`TimeOptimalStopProblem` with its defaults (NaN when it falls back)."""
         n, status, _ = _brake(g, max(gd, 0.0), gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max,
-                              False, 0.8, 2e-4, 0.05, 2.0, buf[0], buf[1], buf[2], buf[3], buf[4])
+                              _FULL, 0.8, 2e-4, 0.05, 2.0, buf[0], buf[1], buf[2], buf[3], buf[4])
         if n == 0 or gd <= 0.0:
             return 0.0 if status != 1 else math.nan
         if status != 0 and status != 3:
@@ -191,7 +202,7 @@ if njit is not None:
                 return
             if ip[I_W1_GT_W0] == 1 and t_prev > ts:
                 if _pc_violation(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t_prev,
-                                 False) <= 0.0:
+                                 _FULL) <= 0.0:
                     ts = t_prev
             q0 = zero
             qd0 = zero
@@ -202,7 +213,7 @@ if njit is not None:
             if not found:
                 return
             if ip[I_W1_GT_W0] == 1 and t_prev > ts:
-                if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, False,
+                if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
                                 qbuf[0], qbuf[1], qbuf[2], qbuf[3], qbuf[4]) <= 0.0:
                     ts = t_prev
         if not 0.0 <= ts <= fp[F_TMAX] * (1 + 1e-9):
@@ -220,7 +231,7 @@ if njit is not None:
         if not ts_stop > 0.0:
             return
         if approach == APPROACH_PC:
-            s_s[:] = cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop)
+            _copy(s_s, cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop))
         else:
             _q_stopping_distance(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
                                  ip[I_CAPSULE] == 1)
@@ -384,9 +395,9 @@ if njit is not None:
                     tau_s = min(max(t - st[S_STOP_T0], 0.0), st[S_STOP_TS])
                     a_, b_, c_ = _horner(stop_poly, tau_s)
                     gamma = math.nan
-                qref[:] = a_
-                qdref[:] = b_
-                qddref[:] = c_
+                _copy(qref, a_)
+                _copy(qdref, b_)
+                _copy(qddref, c_)
             elif state == STOPPED:
                 for m in range(nq):
                     qref[m] = rest_q[m]
@@ -396,12 +407,12 @@ if njit is not None:
             else:
                 g, gd, gdd = law_state(kind, st[S_LAW_T0], st[S_LAW_G0], st[S_LAW_RATE], st[S_LAW_BLEND], t)
                 a_, b_, c_ = _reference(waypoints, delta, g, gd, gdd)
-                qref[:] = a_
-                qdref[:] = b_
-                qddref[:] = c_
+                _copy(qref, a_)
+                _copy(qdref, b_)
+                _copy(qddref, c_)
                 gamma = g
             st[S_CMD_GAMMA] = gamma
-            cmd_q[:] = qref
+            _copy(cmd_q, qref)
             st[S_LAST_T] = t
             # --- the cycle's diagnostics and the simulation's per-cycle columns ------------
             row = cyc[k]
@@ -442,9 +453,9 @@ if njit is not None:
                     rec_rsz[k, i] = lc_rsz[i]
             _plant_step(plant_table, plant_gravity, q, qd, tau, fp[F_INV_SMOOTH_PLANT], dt, ip[I_SUBSTEPS], work_p,
                         q_new, qd_new, qdd_new)
-            q[:] = q_new
-            qd[:] = qd_new
-            qdd[:] = qdd_new
+            _copy(q, q_new)
+            _copy(qd, qd_new)
+            _copy(qdd, qdd_new)
         return k_end, RAN_TO_END
 
 

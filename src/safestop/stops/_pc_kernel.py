@@ -19,6 +19,9 @@ njit = optional_njit()
 
 
 if njit is not None:
+    # A non-literal flag: with a literal ``True`` Numba would compile a copy of ``_violation`` of
+    # its own, besides the one for a ``bool`` (the check's and Python's calls).
+    _EARLY = np.bool_(True)
 
     @njit(cache=True)
     def _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, ts, early):
@@ -74,7 +77,7 @@ if njit is not None:
         for idx in range(grid.shape[0]):
             t = grid[idx]
             evals += 1
-            v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t, True)
+            v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t, _EARLY)
             if v <= 0.0:
                 # A feasible test never stops early: v is the exact violation at the feasible end.
                 if idx == 0:
@@ -93,7 +96,7 @@ if njit is not None:
                             break
                         evals += 1
                         vx = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
-                                        n_inst, x, True)
+                                        n_inst, x, _EARLY)
                         if vx <= 0.0:
                             hi = x
                             v_hi = vx
@@ -111,7 +114,7 @@ if njit is not None:
                     mid = 0.5 * (lo + hi)
                     evals += 1
                     v = _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
-                                   n_inst, mid, True)
+                                   n_inst, mid, _EARLY)
                     if v <= 0.0:
                         hi = mid
                         v_hi = v

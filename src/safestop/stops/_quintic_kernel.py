@@ -49,6 +49,12 @@ if njit is not None:
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
     _BLOCK = 5
+    # Numba types a literal argument (``True``, ``0``) as a constant and compiles a separate
+    # copy of the callee for it; NumPy scalars are typed as plain ``bool`` / ``int64``, so
+    # every call site shares one copy (the same code, seconds less first-run compilation).
+    _EARLY = np.bool_(True)
+    _FULL = np.bool_(False)
+    _ROW0 = np.int64(0)
 
     @njit(cache=True)
     def _coefficients(v0, a0, T, c3, c4, c5):
@@ -127,7 +133,7 @@ if njit is not None:
         skip = -1
         if early:
             jp = probe[0]
-            _instant(q0, v0, a0, T, c3, c4, c5, u, jp, 0, bq, bqd, bqdd, bs)
+            _instant(q0, v0, a0, T, c3, c4, c5, u, jp, _ROW0, bq, bqd, bqdd, bs)
             rnea_batch_into(table, gravity, bq[:1], bqd[:1], bqdd[:1], bs[:1], FRICTION_GIVEN_SIGN, out[:1], work)
             for m in range(nq):
                 r = abs(out[0, m]) / tau_max[m]
@@ -137,9 +143,11 @@ if njit is not None:
                 return worst - 1.0
             skip = jp
         block = bq.shape[0]
-        j = 0
+        # int64 from the start: with literal 0s Numba's type inference first compiles a copy of
+        # ``_instant`` for the literals, then the int64 one.
+        j = _ROW0
         while j < n_inst:
-            nb = 0
+            nb = _ROW0
             while nb < block and j < n_inst:
                 if j != skip:
                     _instant(q0, v0, a0, T, c3, c4, c5, u, j, nb, bq, bqd, bqdd, bs)
@@ -239,7 +247,7 @@ if njit is not None:
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
-            v = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], True,
+            v = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], _EARLY,
                                   bq, bqd, bqdd, bs, out, probe, work)
             if v <= 0.0:
                 # A feasible test ran to the end, so v is the exact violation at grid[idx].
@@ -264,7 +272,7 @@ if njit is not None:
                     a = hint - d
                     first_below_infeasible = False
                     while a > lo:
-                        va = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, True,
+                        va = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, _EARLY,
                                                bq, bqd, bqdd, bs, out, probe, work)
                         evals += 1
                         if va > 0.0:
@@ -279,7 +287,7 @@ if njit is not None:
                         d = tol
                         b = hint + d
                         while b < hi:
-                            vb = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, True,
+                            vb = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, _EARLY,
                                                    bq, bqd, bqdd, bs, out, probe, work)
                             evals += 1
                             if vb <= 0.0:
@@ -293,7 +301,7 @@ if njit is not None:
                     w = hi - lo
                     if w > 4 * tol and not lo_exact:
                         vlo = scale * _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo,
-                                                        False, bq, bqd, bqdd, bs, out, probe, work)
+                                                        _FULL, bq, bqd, bqdd, bs, out, probe, work)
                         lo_exact = True
                         evals += 1
                     if w > 4 * tol and vhi != vlo:
@@ -302,7 +310,7 @@ if njit is not None:
                     else:
                         t = 0.5 * (lo + hi)
                     evals += 1
-                    vt = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, True,
+                    vt = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, _EARLY,
                                            bq, bqd, bqdd, bs, out, probe, work)
                     if vt <= 0.0:
                         hi = t
