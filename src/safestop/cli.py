@@ -158,10 +158,16 @@ def _study(cfg, args, label: str) -> int:
     rows = run_study(cfg, out, solver=solver, workers=args.workers, scheduler=args.scheduler,
                      progress=not args.no_progress, example_seed=cfg.study.first_seed)
     wall = time.perf_counter() - t0
-    written = _write_reports(rows, out, cfg, solver)
-    from safestop.study.index_page import write_index
+    from safestop.study.index_page import start_replays, write_index
 
-    written.append(write_index(rows, out, cfg, solver, workers=args.workers, progress=not args.no_progress))
+    # The study page's re-simulations run in worker processes while the tables and figures
+    # are drawn here.
+    pending = start_replays(rows, out, cfg, workers=args.workers, progress=not args.no_progress)
+    try:
+        written = _write_reports(rows, out, cfg, solver)
+        written.append(write_index(rows, out, cfg, solver, pending=pending, progress=not args.no_progress))
+    finally:
+        pending.close()
     print(f"safestop {label}: {len(rows)} simulations ({solver} solver) in {wall:.0f} s; wrote into {out}:")
     for w in written:
         print(f"  {w.name}")

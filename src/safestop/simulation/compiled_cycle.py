@@ -695,6 +695,38 @@ class CompiledCycle:
             plant.q, plant.qd, plant.qdd = q, qd, qdd
         return int(k), why == NEEDS_PYTHON
 
+    def compile_check(self) -> bool:
+        """Compile :func:`check` (or load it from Numba's cache) for the argument types
+        :func:`run_cycles` gives it, without running anything; False when the observations
+        are not a table yet (they come with :meth:`set_chunk`).
+
+        The types are those of the arrays :meth:`run` passes and of ``run_cycles``' own work
+        arrays: ``tests/test_warm_up.py`` checks that a run then compiles no other copy.
+        """
+        if self.human is None:
+            return False
+        import numba
+
+        nq = self.rest_q.shape[0]
+        n_pts = self.tables[17].shape[0]
+        n_ssl = self.tables[18].shape[0]
+        ha, hb, hr, _, _ = self.human
+
+        def row(a):
+            # a[i] of an array typed ``t``: one dimension less, C-contiguous if ``a`` is.
+            t = numba.typeof(a)
+            return t.copy(ndim=t.ndim - 1, layout="C" if t.layout == "C" else "A")
+
+        scalars = (0.0, 0, 0.0, 0.0, 0.0, 0.0)  # t, the law's kind, t0, gamma0, rate, blend
+        work = (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl),
+                np.empty(hr.shape[-1]), np.empty(n_ssl), np.full(nq, np.inf),
+                np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)), np.empty((5, 5, nq)), np.empty(14))
+        sig = (*(numba.typeof(x) for x in (self.ip, self.fp, self.st, *scalars, np.array(self.plant.q, dtype=float))),
+               row(ha), row(hb), row(hr), numba.typeof(0.0),
+               *(numba.typeof(x) for x in (*self.tables, *work)))
+        check.compile(sig)
+        return True
+
     def _store(self, k: int) -> None:
         """The loop's arrays -> the supervisor (what the cycles it ran changed)."""
         from safestop.supervisor.supervisor import State, _Check

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -163,6 +163,92 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
 
 
+def _closed_loop(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, approach: str,
+                 solver: ExactSolver | SQPSolver, settings: SupervisorSettings, options: SimulationOptions,
+                 pd: PathDynamics | None, chain):
+    """The chain, path dynamics, supervisor, plant and controller of a run, and whether the
+    plant and controller step with the compiled kernels."""
+    if chain is None:
+        chain = default_chain(robot)
+    pd = pd if pd is not None else PathDynamics(robot, path, chain=chain)
+    planner = make_planner(approach, pd, constraints, chain=chain)
+    reference = None
+    if options.optimal_reference_every > 0 and planner.name != "time_optimal":
+        reference = make_planner("time_optimal", pd, constraints)
+    sup = Supervisor(pd, planner, solver, settings, reference=reference,
+                     reference_every=options.optimal_reference_every)
+    # The plant kernels go with the compiled loop unless plant_kernels says otherwise.
+    use_kernels = options.plant_kernels if options.plant_kernels is not None else options.compiled is not False
+    plant = Plant(options.plant_robot or robot, path.q(0.0), kernel=None if use_kernels else False)
+    ctrl = ComputedTorqueController(robot, options.gains, kernel=None if use_kernels else False)
+    return chain, pd, sup, plant, ctrl, use_kernels
+
+
+#: The parts of :func:`warm_up`, each for one process.
+WARM_UP_PARTS = ("check", "rest")
+
+
+def warm_up(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, approaches: Sequence[str],
+            solver: ExactSolver | SQPSolver, *, part: str, human: HumanMotion | None = None,
+            settings: SupervisorSettings | None = None, options: SimulationOptions | None = None,
+            pd: PathDynamics | None = None, chain=None) -> bool:
+    """Compile one part of the kernels that :func:`simulate` runs of ``approaches`` use (or
+    load them from Numba's cache), without simulating.
+
+    With an empty kernel cache, the workers of a study all compile the same kernels at once,
+    each the whole set. The parts split that work into two about equal halves for two
+    processes side by side: ``"check"``, the compiled cycle's safety check, the largest
+    function; ``"rest"``, the plant, the controller and the dense stop verification. The runs
+    after them compile only their own loop (its callees come from the cache). Compiling
+    changes no result.
+
+    Parameters
+    ----------
+    robot, path, constraints, solver, human, settings, options, pd, chain
+        As for :func:`simulate`.
+    approaches
+        The approaches the runs will simulate (``"check"`` uses the first).
+    part
+        One of :data:`WARM_UP_PARTS`.
+
+    Returns
+    -------
+    bool
+        False when the part does not apply (no compiled cycle for this run, or no Numba).
+    """
+    if part not in WARM_UP_PARTS:
+        raise ValueError(f"warm_up: part must be one of {WARM_UP_PARTS}, got {part!r}")
+    if not approaches:
+        raise ValueError("warm_up: approaches must name at least one approach, got none")
+    settings = settings or SupervisorSettings()
+    options = options or SimulationOptions()
+    chain, pd, sup, plant, ctrl, use_kernels = _closed_loop(robot, path, constraints, approaches[0], solver,
+                                                            settings, options, pd, chain)
+    if cc.unsupported_reason(sup, options, plant, ctrl) or use_kernels is False:
+        return False
+    if part == "check":
+        table = _HumanTable(human if human is not None else WalkingMotion(), settings.period)
+        if not table.n:
+            return False
+        loop = cc.CompiledCycle(sup, plant, ctrl, pd, constraints, (table.a, table.b, table.radius),
+                                np.empty((1, cc.N_CYC)), np.empty((1, robot.n_ssl)), None, options)
+        return loop.compile_check()
+    # The Python calls of a run: the same argument types as in the compiled loop.
+    nq = robot.nq
+    zero = np.zeros(nq)
+    ctrl.torque(plant.q, plant.qd, plant.q, zero, zero)
+    plant.step(zero, settings.period)
+    if options.verify_stops:
+        # A stop of each compiled approach from the middle of the path, verified as a run
+        # verifies its stops (the other approaches' runs take the reference path).
+        for approach in approaches:
+            planner = make_planner(approach, pd, constraints, chain=chain)
+            if planner.name in ("path_consistent", "quintic"):
+                stop = planner.problem(0.0, 0.5, settings.nominal_rate, 0.0).stop(0.2)
+                verify_stop(robot, stop, constraints, path, chain=chain)
+    return True
+
+
 def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, approach: str,
              solver: ExactSolver | SQPSolver, *, human: HumanMotion | None = None,
              settings: SupervisorSettings | None = None, options: SimulationOptions | None = None,
@@ -190,23 +276,11 @@ def simulate(robot: RobotModel, path: QuinticPath, constraints: ConstraintSet, a
     options = options or SimulationOptions()
     human = human if human is not None else WalkingMotion()
     wall0 = time.perf_counter()
-    if chain is None:
-        chain = default_chain(robot)
-    pd = pd if pd is not None else PathDynamics(robot, path, chain=chain)
-    planner = make_planner(approach, pd, constraints, chain=chain)
-    reference = None
-    if options.optimal_reference_every > 0 and planner.name != "time_optimal":
-        reference = make_planner("time_optimal", pd, constraints)
-    sup = Supervisor(pd, planner, solver, settings, reference=reference,
-                     reference_every=options.optimal_reference_every)
+    chain, pd, sup, plant, ctrl, use_kernels = _closed_loop(robot, path, constraints, approach, solver, settings,
+                                                            options, pd, chain)
+    planner = sup.planner
     dt = settings.period
     n_max = int(round(options.time_cap / dt)) + 1
-    q0 = path.q(0.0)
-    plant_robot = options.plant_robot or robot
-    # The plant kernels go with the compiled loop unless plant_kernels says otherwise.
-    use_kernels = options.plant_kernels if options.plant_kernels is not None else options.compiled is not False
-    plant = Plant(plant_robot, q0, kernel=None if use_kernels else False)
-    ctrl = ComputedTorqueController(robot, options.gains, kernel=None if use_kernels else False)
     data = robot.create_data()
     r_v = robot.ssl_radii
     ssl_index = np.ascontiguousarray(robot.ssl_point_index, dtype=np.int64)

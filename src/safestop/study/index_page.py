@@ -133,23 +133,76 @@ def _replay_one(cfg_json: str, row: dict, folder: str) -> tuple[Path | None, lis
     return page, diffs, time.perf_counter() - t0
 
 
-def _replay_all(cfg: Config, rows: list[dict], folder: Path, workers: int | None,
-                progress: bool) -> dict[tuple, tuple[Path | None, list[str]]]:
-    """Re-simulate ``rows`` (one process each, up to ``workers`` at a time) into ``folder``."""
-    cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
-    jobs = [(cfg_json, row, str(folder / _slug(row))) for row in rows]
-    n = min(len(jobs), workers or os.cpu_count() or 1)
-    if n <= 1:
-        results = [_replay_one(*job) for job in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=n) as pool:
-            results = list(pool.map(_replay_one, *zip(*jobs)))
-    out = {}
-    for row, (page, diffs, seconds) in zip(rows, results):
-        out[_key(row)] = (page, diffs)
-        if progress:
-            print(f"  replay {_slug(row)}: re-simulated and written in {seconds:.1f} s")
-    return out
+class PendingReplays:
+    """Re-simulations of runs (:func:`resimulate_replay`), running in worker processes while
+    the caller does other work; :meth:`result` waits for them.
+
+    Parameters
+    ----------
+    cfg
+        The study's configuration.
+    rows
+        The runs to re-simulate, one replay each.
+    folder
+        Where their replay folders go.
+    workers
+        Up to this many local processes (default: all cores); 1 re-simulates in this process,
+        in :meth:`result`.
+    progress
+        Print a line per re-simulation.
+    """
+
+    def __init__(self, cfg: Config, rows: list[dict], folder: Path, workers: int | None = None,
+                 progress: bool = True) -> None:
+        cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
+        self.rows = rows
+        self.progress = progress
+        self._jobs = [(cfg_json, row, str(folder / _slug(row))) for row in rows]
+        n = min(len(self._jobs), workers or os.cpu_count() or 1)
+        self._pool = None
+        self._futures = []
+        if n > 1:
+            # Submitted from this thread before any other work: the workers fork now.
+            self._pool = ProcessPoolExecutor(max_workers=n)
+            self._futures = [self._pool.submit(_replay_one, *job) for job in self._jobs]
+
+    def result(self) -> dict[tuple, tuple[Path | None, list[str]]]:
+        """(page, differences) of every run, by :func:`_key` of its row."""
+        try:
+            if self._pool is None:
+                results = [_replay_one(*job) for job in self._jobs]
+            else:
+                results = [f.result() for f in self._futures]
+        finally:
+            self.close()
+        out = {}
+        for row, (page, diffs, seconds) in zip(self.rows, results):
+            out[_key(row)] = (page, diffs)
+            if self.progress:
+                print(f"  replay {_slug(row)}: re-simulated and written in {seconds:.1f} s")
+        return out
+
+    def close(self) -> None:
+        """Stop the workers (a re-simulation not started is cancelled)."""
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+
+def replay_rows(rows: list[dict], max_replays: int = 4) -> list[dict]:
+    """The distinct runs of the cases worth a look (:func:`pick_cases`), at most ``max_replays``."""
+    todo: dict[tuple, dict] = {}
+    for _, row in pick_cases(rows):
+        if row is not None and _key(row) not in todo and len(todo) < max_replays:
+            todo[_key(row)] = row
+    return list(todo.values())
+
+
+def start_replays(rows: list[dict], out: str | Path, cfg: Config, *, max_replays: int = 4,
+                  workers: int | None = None, progress: bool = True) -> PendingReplays:
+    """Start re-simulating the study's runs worth a look into ``out/replays``, for
+    :func:`write_index`; the caller may write its other reports meanwhile."""
+    return PendingReplays(cfg, replay_rows(rows, max_replays), Path(out) / REPLAY_DIR, workers, progress)
 
 
 # --- the two Markdown constructs report.py writes: a caption paragraph and a pipe table ---
@@ -197,7 +250,8 @@ code { background: #f4f4f4; padding: 0 3px; }
 
 
 def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, replays: bool = True,
-                max_replays: int = 4, workers: int | None = None, progress: bool = True) -> Path:
+                max_replays: int = 4, workers: int | None = None, progress: bool = True,
+                pending: PendingReplays | None = None) -> Path:
     """Write ``out/index.html`` for a finished study.
 
     Parameters
@@ -219,6 +273,9 @@ def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, 
         Re-simulate in up to this many local processes (default: all cores).
     progress
         Print a line per re-simulation.
+    pending
+        The re-simulations, already started by :func:`start_replays` (then ``max_replays`` and
+        ``workers`` were given there).
 
     Returns
     -------
@@ -238,12 +295,10 @@ def write_index(rows: list[dict], out: str | Path, cfg: Config, solver: str, *, 
     parts.append("<h2>Runs worth a look</h2>")
     chosen = pick_cases(rows)
     pages: dict[tuple, tuple[Path | None, list[str]]] = {}
-    if replays:
-        todo: dict[tuple, dict] = {}
-        for _, row in chosen:
-            if row is not None and _key(row) not in todo and len(todo) < max_replays:
-                todo[_key(row)] = row
-        pages = _replay_all(cfg, list(todo.values()), out / REPLAY_DIR, workers, progress)
+    if pending is not None:
+        pages = pending.result()
+    elif replays:
+        pages = start_replays(rows, out, cfg, max_replays=max_replays, workers=workers, progress=progress).result()
     parts.append("<table class='cases'><thead><tr><th>case</th><th>run</th><th>value</th><th>replay</th></tr>"
                  "</thead><tbody>")
     for case, row in chosen:

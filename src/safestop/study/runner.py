@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -101,6 +102,19 @@ def run_task(cfg_json: str, task: Task, example_dir: str | None = None):
         plot_run(res.series, res.summary, Path(example_dir) / f"fig2_{task.constraints}_{task.approach}.png",
                  sample.path.waypoint_gammas())
     return row
+
+
+def warm_up_task(cfg_json: str, task: Task, approaches: tuple[str, ...], part: str) -> bool:
+    """:func:`~safestop.simulation.run.warm_up` of ``part`` for the runs of ``task``'s
+    seed and constraint set under ``approaches``, in a worker process."""
+    from safestop.factory import make_constraints, make_options, make_solver_from, make_supervisor_settings
+    from safestop.simulation.run import warm_up
+
+    cfg, robot, _, human = _world(cfg_json)
+    sample, pd = _trajectory(cfg_json, task.seed)
+    return warm_up(robot, sample.path, make_constraints(cfg, robot, task.constraints), approaches,
+                   make_solver_from(cfg, task.solver), part=part, human=human,
+                   settings=make_supervisor_settings(cfg), options=make_options(cfg), pd=pd)
 
 
 def load_rows(path: Path) -> list[dict]:
@@ -225,6 +239,18 @@ def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, wo
 
 def _run_local(cfg_json: str, jobs: dict[Task, str | None], workers: int, finished) -> None:
     with ProcessPoolExecutor(max_workers=workers) as pool:
+        if workers >= 2 and jobs:
+            # First-run compilation, split: two workers compile halves of the kernels side by
+            # side (loaded from the cache when it is warm), instead of every worker all of them.
+            from safestop.simulation.run import WARM_UP_PARTS
+
+            first = next(iter(jobs))
+            approaches = tuple(dict.fromkeys(t.approach for t in jobs))
+            warm = {part: pool.submit(warm_up_task, cfg_json, first, approaches, part) for part in WARM_UP_PARTS}
+            wait(warm.values())
+            for part, f in warm.items():
+                if f.exception() is not None:  # only the speed-up is lost: the runs compile as they go
+                    warnings.warn(f"the study's warm-up {part!r} failed: {f.exception()!r}", stacklevel=2)
         # Keep a bounded window in flight so that rows arrive (and are stored) steadily.
         it = iter(jobs.items())
         pending = set()
