@@ -8,6 +8,14 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
+#: ``True``, ``False`` and ``0`` for the arguments of compiled kernels. Numba types a literal
+#: argument at a call site (``True``, ``0``) as a constant and compiles a separate copy of the
+#: callee for it, seconds of first-run compilation each; NumPy scalars are typed as plain
+#: ``bool`` / ``int64``, so every call site shares one copy of the same code.
+TRUE, FALSE, ZERO = np.bool_(True), np.bool_(False), np.int64(0)
+
 
 def optional_njit():
     """``numba.njit``, or None when Numba is missing or disabled by ``SAFESTOP_NO_NUMBA``."""

@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from safestop.numba_support import ZERO
+
 try:
     from numba import njit as _njit
 
@@ -56,9 +58,6 @@ AXIS_X, AXIS_Y, AXIS_Z, AXIS_GENERAL = 0, 1, 2, 3
 #: global Python int passed to a jitted function as a literal and compiles a copy of the callee
 #: for each value (seconds of first-run compilation each); an ``int64`` shares one.
 FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), np.int64(2)
-# A row offset passed as a NumPy scalar: a literal 0 would make Numba compile a second copy of
-# the callee (see FRICTION_OFF).
-_OFFSET0 = np.int64(0)
 
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)
 # stored as a float, columns 1:4 the frame origin in that joint's frame.
@@ -355,7 +354,7 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
         work[13, t] = 1.0
         work[17, t] = 1.0
     for i in range(n):
-        _joint_rotations(table, i, q, work, _OFFSET0)
+        _joint_rotations(table, i, q, work, ZERO)
         b = 9 + 18 * i  # the parent's rows
         o = b + 18  # this joint's rows
         px = table[i, C_P]

@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from safestop.numba_support import FALSE as _FULL
 from safestop.numba_support import optional_njit
 
 njit = optional_njit()
@@ -93,9 +94,6 @@ if njit is not None:
     _horner = _quintic_kernel.horner
     _computed_torque = _fd.computed_torque
     _plant_step = _fd.plant_step
-    # ``False`` as a NumPy scalar: typed ``bool``, not as a literal, so the kernels called with it
-    # share the copy compiled for their other call sites.
-    _FULL = np.bool_(False)
 
     @njit(cache=True)
     def _copy(dst, src):
@@ -264,6 +262,15 @@ if njit is not None:
         out[13] = age
 
     @njit(cache=True)
+    def check_work(nq, n_pts, n_ssl, m_h):
+        """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``out``), for ``nq``
+        joints, ``n_pts`` points, ``n_ssl`` robot SSLs and ``m_h`` human SSLs."""
+        qbuf = np.empty((5, 5, nq))  # the quintic kernel's blocks of instants
+        return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
+                np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)), qbuf,
+                np.empty(14))
+
+    @njit(cache=True)
     def run_cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
                    waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
                    table, gravity, points, ssl_idx, r_v,
@@ -284,17 +291,7 @@ if njit is not None:
         n_pts = points.shape[0]
         dt = fp[F_DT]
         eps = fp[F_EPS]
-        pos = np.empty((1, n_pts, 3))
-        vel = np.empty((1, n_pts, 3))
-        zero = np.zeros(nq)
-        r_sz = np.empty(n_ssl)
-        s_s = np.empty(n_ssl)
-        m_h = hum_r.shape[1]
-        off_b = np.empty(m_h)
-        tdm = np.full(nq, np.inf)
-        bufT = np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8))
-        qbuf = np.empty((5, 5, nq))  # the quintic kernel's blocks of instants
-        out = np.empty(14)
+        pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out = check_work(nq, n_pts, n_ssl, hum_r.shape[1])
         tau = np.empty(nq)
         sat = np.zeros(nq, dtype=np.bool_)
         q_new = np.empty(nq)
@@ -707,9 +704,6 @@ class CompiledCycle:
             return False
         import numba
 
-        nq = self.rest_q.shape[0]
-        n_pts = self.tables[17].shape[0]
-        n_ssl = self.tables[18].shape[0]
         ha, hb, hr, _, _ = self.human
 
         def row(a):
@@ -718,9 +712,8 @@ class CompiledCycle:
             return t.copy(ndim=t.ndim - 1, layout="C" if t.layout == "C" else "A")
 
         scalars = (0.0, 0, 0.0, 0.0, 0.0, 0.0)  # t, the law's kind, t0, gamma0, rate, blend
-        work = (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl),
-                np.empty(hr.shape[-1]), np.empty(n_ssl), np.full(nq, np.inf),
-                np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)), np.empty((5, 5, nq)), np.empty(14))
+        # run_cycles' own work arrays, from the function that allocates them there.
+        work = check_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], hr.shape[-1])
         sig = (*(numba.typeof(x) for x in (self.ip, self.fp, self.st, *scalars, np.array(self.plant.q, dtype=float))),
                row(ha), row(hb), row(hr), numba.typeof(0.0),
                *(numba.typeof(x) for x in (*self.tables, *work)))

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from safestop.numba_support import TRUE as _EARLY
 from safestop.numba_support import optional_njit
 
 KERNEL = None
@@ -19,10 +20,6 @@ njit = optional_njit()
 
 
 if njit is not None:
-    # A non-literal flag: with a literal ``True`` Numba would compile a copy of ``_violation`` of
-    # its own, besides the one for a ``bool`` (the check's and Python's calls).
-    _EARLY = np.bool_(True)
-
     @njit(cache=True)
     def _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, ts, early):
         k = -(gd0 + gdd0 * ts) / (ts * ts)

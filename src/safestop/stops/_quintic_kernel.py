@@ -7,7 +7,9 @@ import math
 
 import numpy as np
 
-from safestop.numba_support import optional_njit
+from safestop.numba_support import FALSE as _FULL
+from safestop.numba_support import TRUE as _EARLY
+from safestop.numba_support import ZERO, optional_njit
 
 sample_states = None
 first_feasible = None
@@ -49,12 +51,6 @@ if njit is not None:
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
     _BLOCK = 5
-    # Numba types a literal argument (``True``, ``0``) as a constant and compiles a separate
-    # copy of the callee for it; NumPy scalars are typed as plain ``bool`` / ``int64``, so
-    # every call site shares one copy (the same code, seconds less first-run compilation).
-    _EARLY = np.bool_(True)
-    _FULL = np.bool_(False)
-    _ROW0 = np.int64(0)
 
     @njit(cache=True)
     def _coefficients(v0, a0, T, c3, c4, c5):
@@ -133,7 +129,7 @@ if njit is not None:
         skip = -1
         if early:
             jp = probe[0]
-            _instant(q0, v0, a0, T, c3, c4, c5, u, jp, _ROW0, bq, bqd, bqdd, bs)
+            _instant(q0, v0, a0, T, c3, c4, c5, u, jp, ZERO, bq, bqd, bqdd, bs)
             rnea_batch_into(table, gravity, bq[:1], bqd[:1], bqdd[:1], bs[:1], FRICTION_GIVEN_SIGN, out[:1], work)
             for m in range(nq):
                 r = abs(out[0, m]) / tau_max[m]
@@ -145,9 +141,9 @@ if njit is not None:
         block = bq.shape[0]
         # int64 from the start: with literal 0s Numba's type inference first compiles a copy of
         # ``_instant`` for the literals, then the int64 one.
-        j = _ROW0
+        j = ZERO
         while j < n_inst:
-            nb = _ROW0
+            nb = ZERO
             while nb < block and j < n_inst:
                 if j != skip:
                     _instant(q0, v0, a0, T, c3, c4, c5, u, j, nb, bq, bqd, bqdd, bs)
