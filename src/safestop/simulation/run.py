@@ -147,7 +147,9 @@ class _HumanTable:
             n = int(round(period / dt))
             if n > 0 and abs(n * dt - period) < 1e-9 * period:
                 h = human.ssls_many(np.arange(n) * dt)
-                self.a, self.b, self.radius = np.ascontiguousarray(h.a), np.ascontiguousarray(h.b), h.radius
+                # Writable copies: the human model's arrays are read-only, and Numba types
+                # writability, so a read-only one would compile second copies of the kernels.
+                self.a, self.b, self.radius = np.array(h.a), np.array(h.b), np.array(h.radius, dtype=float)
                 self.n = n
 
     def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
