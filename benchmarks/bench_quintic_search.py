@@ -1,6 +1,7 @@
 """Approach (2)'s stop-time search and swept distance, per supervisor state, on captured states.
 
     python benchmarks/bench_quintic_search.py [--seeds 0 1] [--constraints paper franka] [--time-cap 10]
+                                              [--blocks 5 10] [--repeats 3]
 
 Runs the study's closed loop on the Python cycle (``compiled=False``) for each seed and constraint
 set, capturing the arguments of every quintic search (``QuinticStopProblem.first_feasible``) with
@@ -9,6 +10,11 @@ kernel (``_quintic_kernel.first_feasible``, as the compiled cycle calls it) and 
 of the stop found (``_quintic_kernel.stopping_distance``), one call at a time, and prints per
 state: the number of searches, the median and mean search time, the mean number of feasibility
 tests, and the mean swept-distance time. The Python call overhead (about 1-2 us) is included.
+
+With ``--blocks``, it then replays all captured searches once per block size (instants per
+batched RNEA in a test; the shipped size is ``_quintic_kernel._BLOCK``), alternated over
+``--repeats`` rounds, checks that every block size gives the same t_s, feasibility, number of tests
+and violation bit for bit, and prints the mean search time of each.
 """
 
 from __future__ import annotations
@@ -70,6 +76,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--constraints", nargs="+", default=["paper", "franka"])
     ap.add_argument("--time-cap", type=float, default=10.0)
+    ap.add_argument("--blocks", type=int, nargs="*", default=[],
+                    help="block sizes to compare side by side on the captured searches")
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     if qk.first_feasible is None:
         raise SystemExit("bench_quintic_search.py needs Numba")
@@ -96,6 +105,28 @@ def main() -> None:
             x = np.array(by[state])
             print(f"{cset:7s} {state:9s} {len(x):8d} {np.median(x[:, 0]) * 1e6:9.1f} {x[:, 0].mean() * 1e6:8.1f} "
                   f"{x[:, 1].mean():6.1f} {x[:, 2].mean() * 1e6:11.1f}")
+        if args.blocks:
+            _compare_blocks(cset, captured, args.blocks, args.repeats)
+
+
+def _compare_blocks(cset, captured, blocks, repeats) -> None:
+    """Mean search time per block size over all captured searches, alternated; same results checked."""
+    results, times = {}, {b: [] for b in blocks}
+    for b in blocks:
+        qk.first_feasible(captured[0][1], *captured[0][2], block=b)
+    for _ in range(repeats):
+        for b in blocks:
+            t0 = time.perf_counter()
+            out = [qk.first_feasible(chain, *a, block=b) for _, chain, a in captured]
+            times[b].append((time.perf_counter() - t0) / len(captured))
+            results[b] = out
+    ref = results[blocks[0]]
+    for b in blocks:
+        same = all(x[:3] == y[:3] and (x[3] == y[3] or (np.isnan(x[3]) and np.isnan(y[3])))
+                   for x, y in zip(results[b], ref))
+        verdict = "" if b == blocks[0] else (f"; same results as block {blocks[0]}" if same else "; RESULTS DIFFER")
+        print(f"{cset:7s} block {b:3d}: mean {np.median(times[b]) * 1e6:6.2f} us per search (median of "
+              f"{repeats} rounds; {', '.join(f'{t * 1e6:.2f}' for t in times[b])}){verdict}")
 
 
 if __name__ == "__main__":

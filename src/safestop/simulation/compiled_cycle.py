@@ -91,6 +91,7 @@ if njit is not None:
     _q_first_feasible = _quintic_kernel._first_feasible
     _q_violation = _quintic_kernel._violation
     _q_stopping_distance = _quintic_kernel._stopping_distance
+    _Q_BLOCK = _quintic_kernel._BLOCK
     _horner = _quintic_kernel.horner
     _computed_torque = _fd.computed_torque
     _plant_step = _fd.plant_step
@@ -207,7 +208,8 @@ if njit is not None:
             qdd0 = zero
         else:
             q0, qd0, qdd0 = _reference(waypoints, delta, g, gd, gdd)
-            ts, found, _, _ = _q_first_feasible(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol, hint)
+            ts, found, _, _ = _q_first_feasible(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol, hint,
+                                                _Q_BLOCK)
             if not found:
                 return
             if ip[I_W1_GT_W0] == 1 and t_prev > ts:
@@ -265,7 +267,7 @@ if njit is not None:
     def check_work(nq, n_pts, n_ssl, m_h):
         """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``out``), for ``nq``
         joints, ``n_pts`` points, ``n_ssl`` robot SSLs and ``m_h`` human SSLs."""
-        qbuf = np.empty((5, 5, nq))  # the quintic kernel's blocks of instants
+        qbuf = np.empty((5, _Q_BLOCK, nq))  # the quintic kernel's blocks of instants
         return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
                 np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)), qbuf,
                 np.empty(14))

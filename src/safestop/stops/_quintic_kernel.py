@@ -50,7 +50,12 @@ if njit is not None:
 
     from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
 
-    _BLOCK = 5
+    # Instants per batched RNEA after the probe. Each call costs about as much as one state
+    # beyond its states, so a feasible test (every instant) wants few calls, an infeasible one
+    # (which returns at its first violated block) small blocks; 10 was the fastest of 5-19 on
+    # the study's captured searches (``benchmarks/bench_quintic_search.py``), and the block
+    # size changes no result: a test's value is a max, its sign exact.
+    _BLOCK = np.int64(10)
 
     @njit(cache=True)
     def _coefficients(v0, a0, T, c3, c4, c5):
@@ -230,16 +235,16 @@ if njit is not None:
             out[k] = acc * h / 3.0
 
     @njit(cache=True)
-    def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint):
+    def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, block):
         nq = q0.shape[0]
-        bq = np.empty((_BLOCK, nq))
-        bqd = np.empty((_BLOCK, nq))
-        bqdd = np.empty((_BLOCK, nq))
-        bs = np.empty((_BLOCK, nq))
-        out = np.empty((_BLOCK, nq))
-        probe = np.empty(_BLOCK + 1, dtype=np.int64)
+        bq = np.empty((block, nq))
+        bqd = np.empty((block, nq))
+        bqdd = np.empty((block, nq))
+        bs = np.empty((block, nq))
+        out = np.empty((block, nq))
+        probe = np.empty(block + 1, dtype=np.int64)
         probe[0] = min(1, u.shape[0] - 1)
-        work = np.empty((15 + 15 * nq, _BLOCK))
+        work = np.empty((15 + 15 * nq, block))
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
@@ -326,10 +331,12 @@ if njit is not None:
                 return hi, True, evals, v_hi
         return grid[grid.shape[0] - 1], False, evals, math.nan
 
-    def first_feasible(chain, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint=0.0):  # noqa: F811
-        """(t_s, found, tests, violation at t_s): the violation is exact when found, else NaN."""
+    def first_feasible(chain, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint=0.0, block=_BLOCK):  # noqa: F811
+        """(t_s, found, tests, violation at t_s): the violation is exact when found, else NaN.
+
+        ``block`` is the number of instants per batched RNEA; it changes the time, not the result."""
         t, ok, n, v = _first_feasible(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol,
-                                      float(hint))
+                                      float(hint), int(block))
         return float(t), bool(ok), int(n), float(v)
 
     def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T):  # noqa: F811
