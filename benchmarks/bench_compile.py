@@ -19,6 +19,8 @@ import subprocess
 import sys
 import tempfile
 
+from machine import machine_line
+
 CHILD = r"""
 import json, sys, time
 from collections import defaultdict
@@ -56,6 +58,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--top", type=int, default=12)
     args = ap.parse_args()
+    print(machine_line())
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "cache"))
         out = subprocess.run([sys.executable, "-c", CHILD, os.path.join(tmp, "out")], env=env, check=True,

@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from machine import machine_line
 from safestop.geometry import SSLSet, pairwise_segment_distance
 
 
@@ -47,6 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--m", type=int, default=6, help="human segments")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    print(machine_line())
 
     rng = np.random.default_rng(args.seed)
     # Robot links around the origin, human limbs about a metre away.

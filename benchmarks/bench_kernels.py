@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from machine import machine_line
 from safestop.robot import build_panda
 from safestop.robot import kernels as k
 from safestop.robot.chain import SerialChain
@@ -45,6 +46,7 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=20000, help="repetitions per measurement")
     parser.add_argument("--batch", type=int, default=20, help="states per batch")
     args = parser.parse_args()
+    print(machine_line())
     if not k.NUMBA_AVAILABLE:
         raise SystemExit("numba is not installed: the kernels would run as plain Python")
 

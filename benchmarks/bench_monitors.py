@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import make_constraints, make_generator, make_human, make_robot, make_solver_from
 from safestop.paths.path_dynamics import PathDynamics
@@ -61,6 +62,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per run")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
     path = make_generator(cfg, robot).sample(0).path

@@ -21,6 +21,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from machine import machine_line
 from safestop import load_robot
 from safestop.robot import forward_dynamics as fd
 from safestop.simulation.plant import ComputedTorqueController, Plant
@@ -63,6 +64,7 @@ def main() -> None:
     parser.add_argument("--robot", default="panda", help="bundled robot name")
     parser.add_argument("--reps", type=int, default=20000, help="repetitions per measurement")
     args = parser.parse_args()
+    print(machine_line())
     if not fd.NUMBA_ENABLED:
         raise SystemExit("numba is missing or disabled: the kernels would run as plain Python")
     fd.warmup()

@@ -26,6 +26,7 @@ from collections import defaultdict
 import numpy as np
 
 import safestop.supervisor.supervisor as sup_module
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import (
     make_constraints,
@@ -80,6 +81,7 @@ def main() -> None:
                     help="block sizes to compare side by side on the captured searches")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     if qk.first_feasible is None:
         raise SystemExit("bench_quintic_search.py needs Numba")
     cfg = default_config()

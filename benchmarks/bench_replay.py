@@ -18,6 +18,7 @@ from pathlib import Path
 
 import yaml
 
+from machine import machine_line
 from safestop.cli import main
 from safestop.config import default_config
 
@@ -74,6 +75,7 @@ def time_first_frame(page_file: Path, repeats: int = 5) -> tuple[list[float], li
 
 
 def main_bench() -> None:
+    print(machine_line())
     with tempfile.TemporaryDirectory() as tmp:
         run = make_run(Path(tmp))
         import pyarrow.parquet as pq

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from machine import machine_line
+
 
 def _sincos_ns_per_state(q: np.ndarray, reps: int) -> float:
     import math
@@ -103,6 +105,7 @@ def main() -> None:
     ap.add_argument("--child", choices=["shipped", "vectorised"], help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    print(machine_line())
     if args.child:
         _child(args.child, args.batch, args.reps, Path(args.out))
         return

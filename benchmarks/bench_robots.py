@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from machine import machine_line
 from safestop.config import default_config, parse_config
 from safestop.factory import make_constraints, make_generator, make_robot, make_solver_from, make_supervisor_settings
 from safestop.paths.path_dynamics import PathDynamics
@@ -61,6 +62,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=8000, help="checks per run (8 s of the 10 s nominal path)")
     args = ap.parse_args()
+    print(machine_line())
     worlds = {n: _world(n, args.seeds) for n in args.robots}
     times: dict[tuple[str, str], list[np.ndarray]] = {}
     for cfg, robot, pds in worlds.values():  # compile and warm every kernel first

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import (
     make_constraints,
@@ -30,6 +31,7 @@ def main() -> None:
     ap.add_argument("--constraints", default="paper", choices=["paper", "franka"])
     ap.add_argument("--ideal-tracking", action="store_true")
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
     gen = make_generator(cfg, robot)

@@ -28,6 +28,7 @@ import numpy as np
 from matplotlib.collections import PolyCollection
 
 import safestop.plots as plots
+from machine import machine_line
 from safestop.config import default_config
 from safestop.plots import run_figure
 from safestop.study.runner import Task, run_task
@@ -51,6 +52,7 @@ def main() -> None:
     ap.add_argument("--constraints", default="franka")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
     captured = []

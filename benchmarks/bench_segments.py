@@ -18,6 +18,7 @@ import argparse
 import statistics
 import time
 
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import (
     make_constraints,
@@ -43,6 +44,7 @@ def main() -> None:
     ap.add_argument("--time-cap", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
     gen = make_generator(cfg, robot)

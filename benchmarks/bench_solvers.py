@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from machine import machine_line
 from safestop.human import WalkingMotion
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.paths.random_trajectory import RandomTrajectoryGenerator
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--states", type=int, default=100, help="states per trajectory")
     ap.add_argument("--seeds", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     robot = build_panda()
     gen = RandomTrajectoryGenerator(robot, PANDA_READY)
     exact, sqp = ExactSolver(), SQPSolver()

@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
+from machine import machine_line
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.paths.random_trajectory import RandomTrajectoryGenerator
 from safestop.robot.panda import PANDA_READY, build_panda
@@ -51,6 +52,7 @@ def main() -> None:
     ap.add_argument("--states", type=int, default=40)
     ap.add_argument("--seeds", type=int, default=2)
     args = ap.parse_args()
+    print(machine_line())
     robot = build_panda()
     gen = RandomTrajectoryGenerator(robot, PANDA_READY)
     solver = SQPSolver()

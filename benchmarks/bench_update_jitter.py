@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 import safestop
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import make_constraints, make_generator, make_human, make_robot
 
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--gc", choices=["on", "off"], default="on",
                     help="off: the cyclic garbage collector frozen and disabled during the timed pass")
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
     path = make_generator(cfg, robot).sample(args.seed).path

@@ -27,6 +27,7 @@ from dataclasses import astuple
 import numpy as np
 
 import safestop.simulation.run as run_module
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import make_robot
 from safestop.geometry.polyline import distance_to_polyline, distance_to_polyline_reference
@@ -81,6 +82,7 @@ def main() -> None:
     ap.add_argument("--constraints", nargs="+", default=["paper", "franka"])
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
+    print(machine_line())
     if _quintic_kernel.horner_many is None:
         raise SystemExit("bench_verify.py compares the compiled pieces: it needs Numba")
     cfg = default_config()

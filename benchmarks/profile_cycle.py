@@ -21,6 +21,7 @@ from collections import defaultdict
 
 import safestop.simulation.run as run_module
 import safestop.supervisor.supervisor as sup_module
+from machine import machine_line
 from safestop.config import default_config
 from safestop.factory import (
     make_constraints,
@@ -73,6 +74,7 @@ def main() -> None:
     ap.add_argument("--approach", default="quintic")
     ap.add_argument("--time-cap", type=float, default=30.0)
     args = ap.parse_args()
+    print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
     gen = make_generator(cfg, robot)
