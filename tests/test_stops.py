@@ -393,6 +393,30 @@ def test_the_compiled_quintic_search_equals_the_search_with_every_test_in_full(p
 
 
 @pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.02, 0.95), st.floats(0.0, 0.6), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
+       st.sampled_from(["paper", "franka"]))
+def test_the_quintic_search_gives_the_same_result_for_every_block_size(path_dynamics, panda, gamma, gd, gdd, rel,
+                                                                       cset):
+    """The instants per batched RNEA are a speed parameter: t_s, feasibility, number of tests
+    and the violation kept are the same bit for bit for any block size."""
+    from safestop.stops import _quintic_kernel as qk
+    from safestop.stops.quintic import _coarse
+
+    p = _quintic(path_dynamics, constraint_set(cset, panda), gamma, gd, gdd)
+    grid = _coarse(ExactSolver().grid)
+    cold = qk.first_feasible(p.chain, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max, p._u,
+                             grid, 1e-5)[0]
+    for hint in (cold * (1 + rel * 1e-3), cold * (1 + rel), 0.0):
+        args = (p.chain, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max, p._u, grid, 1e-5, hint)
+        ref = qk.first_feasible(*args, block=qk._BLOCK)
+        for block in (1, 3, 5, 19, 20, 32):
+            got = qk.first_feasible(*args, block=block)
+            assert got[:3] == ref[:3], block
+            assert got[3] == ref[3] or (np.isnan(got[3]) and np.isnan(ref[3])), block
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
 @settings(max_examples=150, deadline=None)
 @given(st.floats(0.02, 0.95), st.floats(0.0, 0.6), st.floats(-1.0, 1.0), st.floats(0.005, 0.5),
        st.integers(0, 19), st.sampled_from(["paper", "franka"]))
