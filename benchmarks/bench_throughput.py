@@ -68,6 +68,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from machine import machine_line
+
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_BASELINE = "fbe2557"
 APPROACHES = ("path_consistent", "quintic")
@@ -531,18 +533,6 @@ def _describe_candidate(path: Path) -> str:
     return f"HEAD {head}" + (f" + uncommitted changes in {len(dirty)} file(s) under src/" if dirty else ", clean src/")
 
 
-def _cpu_model() -> str:
-    """The CPU's model name, as the kernel reports it (results can differ by machine in their
-    last digits, docs/results.md)."""
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    import platform
-
-    return platform.processor() or "CPU model unknown"
-
-
 def main() -> None:
     if len(sys.argv) > 2 and sys.argv[1] == "--worker":
         spec = json.loads(sys.argv[2])
@@ -594,8 +584,7 @@ def main() -> None:
                  Tree("candidate", cand_path, cand_desc, cand_env, work)]
         print(f"baseline:  {trees[0].desc}")
         print(f"candidate: {trees[1].desc}" + (f", env {cand_env}" if cand_env else ""))
-        print(f"python {sys.version.split()[0]} ({Path(sys.executable).name}), {os.cpu_count()} CPU(s) "
-              f"({_cpu_model()}); only the ratios mean anything across machines")
+        print(f"{machine_line()}; only the ratios mean anything across machines")
         if args.mode == "cycle":
             mode_cycle(args, trees)
         elif args.mode == "update":
