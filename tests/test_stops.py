@@ -201,6 +201,22 @@ def test_quintic_problem_rejects_nothing_silently(panda, path_dynamics):
     assert ExactSolver().solve(p, 2.0).t_s == pytest.approx(0.01)
 
 
+@pytest.mark.parametrize("field", ["q0", "qd0", "qdd0"])
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_quintic_stop_from_a_state_that_is_not_finite_is_never_feasible(panda, field, compiled):
+    """A NaN in the state fails every feasibility test (the kernels' max would skip it)."""
+    from safestop.stops.planners import default_chain
+
+    if compiled and KERNEL is None:
+        pytest.skip("numba not installed")
+    state = {"q0": np.zeros(7), "qd0": np.full(7, 0.1), "qdd0": np.zeros(7)}
+    state[field][3] = np.nan
+    p = QuinticStopProblem(panda, constraint_set("franka", panda), 0.0, state["q0"], state["qd0"], state["qdd0"],
+                           0.0, chain=default_chain(panda) if compiled else None)
+    assert not p.violation(0.3) <= 0.0
+    assert not p.first_feasible(ExactSolver().grid, 1e-5)[1]
+
+
 @pytest.mark.skipif(KERNEL is None, reason="numba not installed")
 def test_compiled_quintic_sampler_equals_numpy_reference(panda, path_dynamics):
     from safestop.stops import _quintic_kernel

@@ -117,6 +117,11 @@ if njit is not None:
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
+        for m in range(nq):
+            # The max below skips NaN ratios (a comparison with NaN is false), so a state that
+            # is not finite would pass as feasible: it fails every test instead.
+            if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
+                return math.inf
         c3 = np.empty(nq)
         c4 = np.empty(nq)
         c5 = np.empty(nq)
