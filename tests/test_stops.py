@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -199,6 +201,16 @@ def test_quintic_problem_rejects_nothing_silently(panda, path_dynamics):
     p = QuinticStopProblem(panda, cs, 0.0, np.zeros(7), np.zeros(7), np.zeros(7), 0.0)
     # At rest the stop is trivially feasible at the lower bound.
     assert ExactSolver().solve(p, 2.0).t_s == pytest.approx(0.01)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@pytest.mark.parametrize("field", [0, 1, 2])
+def test_the_path_consistent_kernel_fails_a_path_state_that_is_not_finite(path_dynamics, panda, field):
+    """The kernel itself, below check_path_state: no table lookup at a NaN gamma, no feasible stop."""
+    args = list(_problem(path_dynamics, constraint_set("paper", panda), 0.4, 0.1, 0.0)._args())
+    args[field] = math.nan
+    assert KERNEL.violation(tuple(args), 0.3, False) == math.inf
+    assert not KERNEL.first_feasible(tuple(args), ExactSolver().grid, 1e-5)[1]
 
 
 @pytest.mark.parametrize("field", ["q0", "qd0", "qdd0"])

@@ -22,6 +22,10 @@ njit = optional_njit()
 if njit is not None:
     @njit(cache=True)
     def _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, ts, early):
+        if not (math.isfinite(g0) and math.isfinite(gd0) and math.isfinite(gdd0)):
+            # A table index from NaN is undefined and the max below skips NaN ratios: a state
+            # that is not finite fails every test (callers reject it before, check_path_state).
+            return math.inf
         k = -(gd0 + gdd0 * ts) / (ts * ts)
         gdd_end = gdd0 + 2.0 * k * ts
         if gdd_end != 0.0:
