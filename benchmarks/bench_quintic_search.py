@@ -124,8 +124,7 @@ def _compare_blocks(cset, captured, blocks, repeats) -> None:
             results[b] = out
     ref = results[blocks[0]]
     for b in blocks:
-        same = all(x[:3] == y[:3] and (x[3] == y[3] or (np.isnan(x[3]) and np.isnan(y[3])))
-                   for x, y in zip(results[b], ref))
+        same = np.array_equal(results[b], ref, equal_nan=True)
         verdict = "" if b == blocks[0] else (f"; same results as block {blocks[0]}" if same else "; RESULTS DIFFER")
         print(f"{cset:7s} block {b:3d}: mean {np.median(times[b]) * 1e6:6.2f} us per search (median of "
               f"{repeats} rounds; {', '.join(f'{t * 1e6:.2f}' for t in times[b])}){verdict}")

@@ -439,9 +439,7 @@ def test_the_quintic_search_gives_the_same_result_for_every_block_size(path_dyna
         args = (p.chain, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max, p._u, grid, 1e-5, hint)
         ref = qk.first_feasible(*args, block=qk._BLOCK)
         for block in (1, 3, 5, 19, 20, 32):
-            got = qk.first_feasible(*args, block=block)
-            assert got[:3] == ref[:3], block
-            assert got[3] == ref[3] or (np.isnan(got[3]) and np.isnan(ref[3])), block
+            assert np.array_equal(qk.first_feasible(*args, block=block), ref, equal_nan=True), block
 
 
 @pytest.mark.skipif(KERNEL is None, reason="numba not installed")
