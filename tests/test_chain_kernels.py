@@ -9,19 +9,23 @@ import textwrap
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from safestop.robot import (
     build_panda,
     end_cap_speed,
     frame_points_and_velocities,
+    kernels,
     rnea,
 )
+from safestop.robot.bundled import load_robot
 from safestop.robot.chain import SerialChain
 from safestop.robot.model import RobotModel
 
 ATOL = 1e-9
 RTOL = 1e-10
-N_STATES = 300
+N_STATES = 301  # not a multiple of kernels._CHUNK: the last chunk is partial
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -170,6 +174,38 @@ def test_friction_kind_none_robot(numba):
     data = robot.create_data()
     ref = np.array([rnea(robot, data, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
     np.testing.assert_allclose(chain.rnea(q, qd, qdd), ref, rtol=RTOL, atol=ATOL)
+
+
+# --- the compiled kernels against their own Python source ------------------------------
+_CHAINS: dict[str, SerialChain] = {}
+
+
+@pytest.mark.skipif(not kernels.NUMBA_AVAILABLE, reason="numba not installed")
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(["panda", "ur5", "xarm7"]), st.integers(1, 3 * kernels._CHUNK + 1),
+       st.sampled_from([kernels.FRICTION_OFF, kernels.FRICTION_GIVEN_SIGN, kernels.FRICTION_SIGN_QD]),
+       st.integers(0, 2**32 - 1))
+def test_the_vectorised_kernels_give_their_python_source_numbers_bit_for_bit(name, n_t, friction, seed):
+    """The compiled loops over the states are vectorised (chunks of ``_CHUNK``, several states
+    per instruction); each state must still see the scalar operations of the source in their
+    order, so the torques, positions and velocities are the plain-Python function's exactly,
+    for batches that fill, straddle and end inside chunks, and for general (ur5, xarm7) axes."""
+    chain = _CHAINS.setdefault(name, SerialChain.from_robot(load_robot(name)))
+    table, points, n = chain._table, chain._points, chain.n
+    rng = np.random.default_rng(seed)
+    q, qd, qdd = rng.uniform(-3.0, 3.0, (3, n_t, n))
+    qd[rng.random((n_t, n)) < 0.2] = 0.0
+    sign = np.sign(rng.uniform(-1.0, 1.0, (n_t, n)))
+    out = [np.full((n_t, n), np.nan) for _ in range(2)]
+    kernels.rnea_batch_into(table, chain.gravity, q, qd, qdd, sign, friction, out[0], kernels.rnea_workspace(n))
+    kernels.rnea_batch_into.py_func(table, chain.gravity, q, qd, qdd, sign, friction, out[1],
+                                    kernels.rnea_workspace(n))
+    assert np.array_equal(out[0], out[1])
+    m = points.shape[0]
+    fk = [np.full((n_t, m, 3), np.nan) for _ in range(4)]
+    kernels.point_kinematics_batch(table, points, q, qd, fk[0], fk[1])
+    kernels.point_kinematics_batch.py_func(table, points, q, qd, fk[2], fk[3])
+    assert np.array_equal(fk[0], fk[2]) and np.array_equal(fk[1], fk[3])
 
 
 # --- Panda: point kinematics ------------------------------------------------------------

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from safestop.robot.kernels import rnea_workspace
 from safestop.stops import (
     ExactSolver,
     PathConsistentStopProblem,
@@ -453,7 +454,7 @@ def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_b
     p = _quintic(path_dynamics, constraint_set(cset, panda), gamma, gd, gdd)
     nq = p.q0.size
     b = [np.empty((qk._BLOCK, nq)) for _ in range(5)]
-    work = np.empty((15 + 15 * nq, qk._BLOCK))
+    work = rnea_workspace(nq)
     args = (p.chain._table, p.chain.gravity, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max,
             p._u, t_s)
     probe = np.full(qk._BLOCK + 1, first, dtype=np.int64)

@@ -45,6 +45,7 @@ from safestop.robot.kernels import (
     C_RU,
     FRICTION_OFF,
     rnea_batch_into,
+    rnea_workspace_size,
 )
 
 __all__ = ["NUMBA_ENABLED", "aba", "aba_workspace", "computed_torque", "plant_step", "warmup"]
@@ -89,10 +90,11 @@ def aba_workspace(n: int) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        (n * 77 + 54,) float64 zeros; its contents between calls are meaningless. An
-        ``njit`` function too, so that a compiled loop can make its own.
+        float64 zeros, long enough for the ABA (77 per joint and 54 of scratch) and for
+        :func:`computed_torque` (n and the RNEA's work array); its contents between calls
+        are meaningless. An ``njit`` function too, so that a compiled loop can make its own.
     """
-    return np.zeros(n * _LW + _SCRATCH)
+    return np.zeros(max(n * _LW + _SCRATCH, n + rnea_workspace_size(n)))
 
 
 @_jit
@@ -459,9 +461,8 @@ def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     acc = work[:n]
     for i in range(n):
         acc[i] = qdd_ref[i] + kp * (q_ref[i] - q[i]) + kd * (qd_ref[i] - qd[i])
-    rows = 15 + 15 * n
     rnea_batch_into(table, gravity, q.reshape(1, n), qd.reshape(1, n), acc.reshape(1, n), acc.reshape(1, n),
-                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rows].reshape(rows, 1))
+                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rnea_workspace_size(n)])
     n_sat = 0
     for i in range(n):
         sv = qd[i]

@@ -19,8 +19,6 @@ import math
 
 import numpy as np
 
-from safestop.numba_support import ZERO
-
 try:
     from numba import njit as _njit
 
@@ -32,7 +30,7 @@ except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
 __all__ = [
     "AXIS_GENERAL", "AXIS_X", "AXIS_Y", "AXIS_Z", "FRICTION_GIVEN_SIGN", "FRICTION_OFF",
     "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "point_kinematics_batch", "rnea_batch",
-    "warmup",
+    "rnea_batch_into", "rnea_workspace", "rnea_workspace_size", "warmup",
 ]
 
 # --- joint table columns (one row per joint) -----------------------------------------
@@ -62,12 +60,43 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), 
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)
 # stored as a float, columns 1:4 the frame origin in that joint's frame.
 
-# Layout. Both kernels loop over joints outside and over the states of the batch inside,
-# keeping per-state quantities in the rows of one (rows, T) workspace: the states are
-# independent, so the CPU overlaps them, and every table entry is loaded once per joint
-# rather than once per state (about 20% faster than one state after the other). Numba does
-# not vectorise these loops (aliasing between the work rows): this is scalar code, and the
-# gain over Pinocchio is the saved Python call overhead, not faster arithmetic.
+# Layout. Both kernels loop over joints outside and over the states of the batch inside, in
+# chunks of _CHUNK states. Every per-state quantity is one row of _CHUNK doubles in a flat
+# work array, and every joint has a block of such rows (the universe and, for the RNEA, a tip
+# below the last joint have blocks too): a joint reads its parent's (or child's) rows at a
+# fixed distance from its own. With the row stride a compile-time constant and the indices
+# unsigned (no negative-index wrap-around), LLVM can prove that the rows of one state do not
+# overlap those of another and vectorises the loops over the states (AVX2: four states per
+# instruction), without runtime alias checks. Each state still sees the same IEEE operations
+# in the same order as in a scalar loop (no fast-math, no contraction), so the results are bit
+# for bit those of the plain-Python function (``.py_func``, tested). Every table entry is
+# loaded once per joint and chunk, not once per state.
+
+#: States per chunk of the batch. 12 was the fastest of 8, 12, 16, 20 and 32 for batches of
+#: 10-41 states (the stop-time search's blocks, the swept distance's instants) on AVX2.
+_CHUNK = 12
+_U0 = np.uint64(0)
+_STRIDE = np.uint64(_CHUNK)
+
+
+def _rows(count: int) -> tuple:
+    """The offsets of ``count`` rows of one block, as unsigned integers."""
+    return tuple(np.uint64(k * _CHUNK) for k in range(count))
+
+
+# RNEA block rows: the joint's rotation from its parent (9); angular velocity, angular
+# acceleration and origin acceleration (9, forward pass); force and moment of its own body
+# (6); qd, qdd; the Coulomb sign, then the torque; the force and moment it transmits to its
+# parent, in the parent's frame (6, backward pass).
+(_R0, _R1, _R2, _R3, _R4, _R5, _R6, _R7, _R8, _W0, _W1, _W2, _D0, _D1, _D2, _A0, _A1, _A2,
+ _F0, _F1, _F2, _N0, _N1, _N2, _QD, _QDD, _TAU, _T0, _T1, _T2, _T3, _T4, _T5) = _rows(33)
+_RNEA_BLOCK = np.uint64(33 * _CHUNK)
+
+# Point-kinematics block rows: the joint's rotation from its parent (9); its world rotation
+# (9), origin (3), angular velocity (3), origin velocity (3); qd.
+(_J0, _J1, _J2, _J3, _J4, _J5, _J6, _J7, _J8, _G0, _G1, _G2, _G3, _G4, _G5, _G6, _G7, _G8,
+ _P0, _P1, _P2, _V0, _V1, _V2, _L0, _L1, _L2, _KQD) = _rows(28)
+_FK_BLOCK = np.uint64(28 * _CHUNK)
 
 
 def _jit(fn):
@@ -79,13 +108,30 @@ def _jit(fn):
 
 
 @_jit
-def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, work: np.ndarray, o: int) -> None:
-    """Write R_placement Rot(axis_i, q[t, i]) of joint ``i`` into ``work[o:o + 9, t]``.
+def rnea_workspace_size(n: int) -> int:
+    """The length of the work array of :func:`rnea_batch_into` for ``n`` joints, any batch."""
+    return (n + 2) * 33 * _CHUNK
 
-    Row-major, one column per state t. For a coordinate axis k only the two other columns
-    of the placement mix (12 multiplications); a general axis takes the Rodrigues form.
+
+@_jit
+def rnea_workspace(n: int) -> np.ndarray:
+    """The work array :func:`rnea_batch_into` needs for a chain of ``n`` joints.
+
+    Any batch size: the kernel works through a batch in chunks. An ``njit`` function too, so
+    that compiled callers can make their own. Contents between calls are meaningless.
     """
-    n_t = q.shape[0]
+    return np.empty(rnea_workspace_size(n))
+
+
+@_jit
+def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
+                     work: np.ndarray, o: np.uint64) -> None:
+    """Write R_placement Rot(axis_i, q[t0 + t, i]) of joint ``i`` into rows ``o`` .. ``o + 8``.
+
+    Row-major 3x3, one row of ``work`` per entry, one column per state t < nb of the chunk.
+    For a coordinate axis k only the two other columns of the placement mix (12
+    multiplications); a general axis takes the Rodrigues form.
+    """
     kind = int(table[i, C_KIND])
     if kind != AXIS_GENERAL:
         k0 = kind
@@ -100,27 +146,32 @@ def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, work: np.ndarray,
         d0 = table[i, C_R + k2]
         d1 = table[i, C_R + 3 + k2]
         d2 = table[i, C_R + 6 + k2]
-        for t in range(n_t):
-            qi = q[t, i]
+        s0 = np.uint64(k0) * _STRIDE
+        s1 = np.uint64(k1) * _STRIDE
+        s2 = np.uint64(k2) * _STRIDE
+        for t in range(nb):
+            qi = q[t0 + t, i]
             c = math.cos(qi)
             s = math.sin(qi)
-            work[o + k0, t] = a0
-            work[o + 3 + k0, t] = a1
-            work[o + 6 + k0, t] = a2
-            work[o + k1, t] = c * b0 + s * d0
-            work[o + 3 + k1, t] = c * b1 + s * d1
-            work[o + 6 + k1, t] = c * b2 + s * d2
-            work[o + k2, t] = c * d0 - s * b0
-            work[o + 3 + k2, t] = c * d1 - s * b1
-            work[o + 6 + k2, t] = c * d2 - s * b2
+            ot = o + np.uint64(t)
+            work[ot + s0] = a0
+            work[ot + _R3 + s0] = a1
+            work[ot + _R6 + s0] = a2
+            work[ot + s1] = c * b0 + s * d0
+            work[ot + _R3 + s1] = c * b1 + s * d1
+            work[ot + _R6 + s1] = c * b2 + s * d2
+            work[ot + s2] = c * d0 - s * b0
+            work[ot + _R3 + s2] = c * d1 - s * b1
+            work[ot + _R6 + s2] = c * d2 - s * b2
     else:
-        for t in range(n_t):
-            qi = q[t, i]
+        for t in range(nb):
+            qi = q[t0 + t, i]
             c = math.cos(qi)
             s = math.sin(qi)
+            ot = o + np.uint64(t)
             for k in range(9):
-                work[o + k, t] = (c * table[i, C_RP + k] + s * table[i, C_RQ + k]
-                                  + table[i, C_RU + k])
+                work[ot + np.uint64(k) * _STRIDE] = (c * table[i, C_RP + k] + s * table[i, C_RQ + k]
+                                                     + table[i, C_RU + k])
 
 
 @_jit
@@ -147,180 +198,206 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
     out
         (T, n) output torques.
     """
-    work = np.empty((15 + 15 * table.shape[0], q.shape[0]))
-    rnea_batch_into(table, gravity, q, qd, qdd, coulomb_sign, friction, out, work)
+    rnea_batch_into(table, gravity, q, qd, qdd, coulomb_sign, friction, out,
+                    rnea_workspace(table.shape[0]))
 
 
 @_jit
 def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
                     work: np.ndarray) -> None:
-    """:func:`rnea_batch` with the caller's work array, at least (15 + 15 n, T) (contents free).
+    """:func:`rnea_batch` with the caller's work array, from :func:`rnea_workspace`.
 
     For callers in a compiled loop that must not allocate on every call.
     """
     n_t = q.shape[0]
     n = table.shape[0]
-    # Rows 0-8: angular velocity, angular acceleration and origin acceleration of the
-    # current joint's parent (forward pass); rows 9-14: force and moment that the subtree
-    # below exerts on the current joint (backward pass); 15 rows per joint from row 15:
-    # its rotation from the parent (9), and the force (3) and moment about its origin (3)
-    # of its own body.
-    for t in range(n_t):
-        for k in range(6):
-            work[k, t] = 0.0
-        # The universe at rest, accelerating upward at -gravity: gravity for free.
-        work[6, t] = -gravity[0]
-        work[7, t] = -gravity[1]
-        work[8, t] = -gravity[2]
-        for k in range(9, 15):
-            work[k, t] = 0.0
-    for i in range(n):
-        o = 15 + 15 * i
-        _joint_rotations(table, i, q, work, o)
-        px = table[i, C_P]
-        py = table[i, C_P + 1]
-        pz = table[i, C_P + 2]
-        ex = table[i, C_AXIS]
-        ey = table[i, C_AXIS + 1]
-        ez = table[i, C_AXIS + 2]
-        mass = table[i, C_MASS]
-        gx = table[i, C_COM]
-        gy = table[i, C_COM + 1]
-        gz = table[i, C_COM + 2]
-        i00 = table[i, C_INERTIA]
-        i01 = table[i, C_INERTIA + 1]
-        i02 = table[i, C_INERTIA + 2]
-        i10 = table[i, C_INERTIA + 3]
-        i11 = table[i, C_INERTIA + 4]
-        i12 = table[i, C_INERTIA + 5]
-        i20 = table[i, C_INERTIA + 6]
-        i21 = table[i, C_INERTIA + 7]
-        i22 = table[i, C_INERTIA + 8]
-        for t in range(n_t):
-            r00 = work[o, t]
-            r01 = work[o + 1, t]
-            r02 = work[o + 2, t]
-            r10 = work[o + 3, t]
-            r11 = work[o + 4, t]
-            r12 = work[o + 5, t]
-            r20 = work[o + 6, t]
-            r21 = work[o + 7, t]
-            r22 = work[o + 8, t]
-            wx = work[0, t]
-            wy = work[1, t]
-            wz = work[2, t]
-            dwx = work[3, t]
-            dwy = work[4, t]
-            dwz = work[5, t]
-            ax = work[6, t]
-            ay = work[7, t]
-            az = work[8, t]
-            # Acceleration of this joint's origin, in the parent frame.
-            cx = wy * pz - wz * py
-            cy = wz * px - wx * pz
-            cz = wx * py - wy * px
-            ux = ax + dwy * pz - dwz * py + wy * cz - wz * cy
-            uy = ay + dwz * px - dwx * pz + wz * cx - wx * cz
-            uz = az + dwx * py - dwy * px + wx * cy - wy * cx
-            # Into this joint's frame: x_i = R^T x_parent.
-            ax = r00 * ux + r10 * uy + r20 * uz
-            ay = r01 * ux + r11 * uy + r21 * uz
-            az = r02 * ux + r12 * uy + r22 * uz
-            vx = r00 * wx + r10 * wy + r20 * wz
-            vy = r01 * wx + r11 * wy + r21 * wz
-            vz = r02 * wx + r12 * wy + r22 * wz
-            ddx = r00 * dwx + r10 * dwy + r20 * dwz
-            ddy = r01 * dwx + r11 * dwy + r21 * dwz
-            ddz = r02 * dwx + r12 * dwy + r22 * dwz
-            sv = qd[t, i]
-            sa = qdd[t, i]
-            # w = R^T w_p + e qd;  dw = R^T dw_p + e qdd + (R^T w_p) x e qd
-            wx = vx + ex * sv
-            wy = vy + ey * sv
-            wz = vz + ez * sv
-            dwx = ddx + ex * sa + (vy * ez - vz * ey) * sv
-            dwy = ddy + ey * sa + (vz * ex - vx * ez) * sv
-            dwz = ddz + ez * sa + (vx * ey - vy * ex) * sv
-            # Newton: F = m (a + dw x c + w x (w x c)) at the centre of mass c.
-            cx = wy * gz - wz * gy
-            cy = wz * gx - wx * gz
-            cz = wx * gy - wy * gx
-            fx = mass * (ax + dwy * gz - dwz * gy + wy * cz - wz * cy)
-            fy = mass * (ay + dwz * gx - dwx * gz + wz * cx - wx * cz)
-            fz = mass * (az + dwx * gy - dwy * gx + wx * cy - wy * cx)
-            # Euler: N = I dw + w x (I w); stored as the moment about the origin N + c x F.
-            hx = i00 * wx + i01 * wy + i02 * wz
-            hy = i10 * wx + i11 * wy + i12 * wz
-            hz = i20 * wx + i21 * wy + i22 * wz
-            work[o + 9, t] = fx
-            work[o + 10, t] = fy
-            work[o + 11, t] = fz
-            work[o + 12, t] = (i00 * dwx + i01 * dwy + i02 * dwz + wy * hz - wz * hy
-                               + gy * fz - gz * fy)
-            work[o + 13, t] = (i10 * dwx + i11 * dwy + i12 * dwz + wz * hx - wx * hz
-                               + gz * fx - gx * fz)
-            work[o + 14, t] = (i20 * dwx + i21 * dwy + i22 * dwz + wx * hy - wy * hx
-                               + gx * fy - gy * fx)
-            work[0, t] = wx
-            work[1, t] = wy
-            work[2, t] = wz
-            work[3, t] = dwx
-            work[4, t] = dwy
-            work[5, t] = dwz
-            work[6, t] = ax
-            work[7, t] = ay
-            work[8, t] = az
-    for i in range(n - 1, -1, -1):
-        o = 15 + 15 * i
-        px = table[i, C_P]
-        py = table[i, C_P + 1]
-        pz = table[i, C_P + 2]
-        ex = table[i, C_AXIS]
-        ey = table[i, C_AXIS + 1]
-        ez = table[i, C_AXIS + 2]
-        arm = table[i, C_ARMATURE]
-        fv = table[i, C_FV]
-        fc = table[i, C_FC]
-        for t in range(n_t):
-            fx = work[o + 9, t] + work[9, t]
-            fy = work[o + 10, t] + work[10, t]
-            fz = work[o + 11, t] + work[11, t]
-            nx = work[o + 12, t] + work[12, t]
-            ny = work[o + 13, t] + work[13, t]
-            nz = work[o + 14, t] + work[14, t]
-            tau = ex * nx + ey * ny + ez * nz + arm * qdd[t, i]
-            if friction != FRICTION_OFF:
-                sv = qd[t, i]
-                if friction == FRICTION_GIVEN_SIGN:
-                    sg = coulomb_sign[t, i]
-                elif sv > 0.0:
-                    sg = 1.0
-                elif sv < 0.0:
-                    sg = -1.0
-                else:
-                    sg = 0.0
-                tau += fv * sv + fc * sg
-            out[t, i] = tau
-            # Force and moment on the parent, in the parent frame: R f, R n + p x (R f).
-            r00 = work[o, t]
-            r01 = work[o + 1, t]
-            r02 = work[o + 2, t]
-            r10 = work[o + 3, t]
-            r11 = work[o + 4, t]
-            r12 = work[o + 5, t]
-            r20 = work[o + 6, t]
-            r21 = work[o + 7, t]
-            r22 = work[o + 8, t]
-            gx = r00 * fx + r01 * fy + r02 * fz
-            gy = r10 * fx + r11 * fy + r12 * fz
-            gz = r20 * fx + r21 * fy + r22 * fz
-            work[9, t] = gx
-            work[10, t] = gy
-            work[11, t] = gz
-            work[12, t] = r00 * nx + r01 * ny + r02 * nz + py * gz - pz * gy
-            work[13, t] = r10 * nx + r11 * ny + r12 * nz + pz * gx - px * gz
-            work[14, t] = r20 * nx + r21 * ny + r22 * nz + px * gy - py * gx
+    g0 = -gravity[0]
+    g1 = -gravity[1]
+    g2 = -gravity[2]
+    # Block 0 is the universe, block i + 1 joint i, block n + 1 a tip below the last joint.
+    tip = np.uint64(n + 1) * _RNEA_BLOCK
+    for t0 in range(0, n_t, _CHUNK):
+        nb = min(_CHUNK, n_t - t0)
+        unb = np.uint64(nb)
+        for t in range(_U0, unb):
+            # The universe at rest, accelerating upward at -gravity: gravity for free.
+            work[t + _W0] = 0.0
+            work[t + _W1] = 0.0
+            work[t + _W2] = 0.0
+            work[t + _D0] = 0.0
+            work[t + _D1] = 0.0
+            work[t + _D2] = 0.0
+            work[t + _A0] = g0
+            work[t + _A1] = g1
+            work[t + _A2] = g2
+            # Nothing below the last joint.
+            work[tip + t + _T0] = 0.0
+            work[tip + t + _T1] = 0.0
+            work[tip + t + _T2] = 0.0
+            work[tip + t + _T3] = 0.0
+            work[tip + t + _T4] = 0.0
+            work[tip + t + _T5] = 0.0
+        for i in range(n):
+            o = np.uint64(i + 1) * _RNEA_BLOCK
+            _joint_rotations(table, i, q, t0, nb, work, o)
+            for t in range(nb):
+                work[o + np.uint64(t) + _QD] = qd[t0 + t, i]
+                work[o + np.uint64(t) + _QDD] = qdd[t0 + t, i]
+            px = table[i, C_P]
+            py = table[i, C_P + 1]
+            pz = table[i, C_P + 2]
+            ex = table[i, C_AXIS]
+            ey = table[i, C_AXIS + 1]
+            ez = table[i, C_AXIS + 2]
+            mass = table[i, C_MASS]
+            gx = table[i, C_COM]
+            gy = table[i, C_COM + 1]
+            gz = table[i, C_COM + 2]
+            i00 = table[i, C_INERTIA]
+            i01 = table[i, C_INERTIA + 1]
+            i02 = table[i, C_INERTIA + 2]
+            i10 = table[i, C_INERTIA + 3]
+            i11 = table[i, C_INERTIA + 4]
+            i12 = table[i, C_INERTIA + 5]
+            i20 = table[i, C_INERTIA + 6]
+            i21 = table[i, C_INERTIA + 7]
+            i22 = table[i, C_INERTIA + 8]
+            p = o - _RNEA_BLOCK
+            for t in range(_U0, unb):
+                ot = o + t
+                pt = p + t
+                r00 = work[ot + _R0]
+                r01 = work[ot + _R1]
+                r02 = work[ot + _R2]
+                r10 = work[ot + _R3]
+                r11 = work[ot + _R4]
+                r12 = work[ot + _R5]
+                r20 = work[ot + _R6]
+                r21 = work[ot + _R7]
+                r22 = work[ot + _R8]
+                wx = work[pt + _W0]
+                wy = work[pt + _W1]
+                wz = work[pt + _W2]
+                dwx = work[pt + _D0]
+                dwy = work[pt + _D1]
+                dwz = work[pt + _D2]
+                ax = work[pt + _A0]
+                ay = work[pt + _A1]
+                az = work[pt + _A2]
+                # Acceleration of this joint's origin, in the parent frame.
+                cx = wy * pz - wz * py
+                cy = wz * px - wx * pz
+                cz = wx * py - wy * px
+                ux = ax + dwy * pz - dwz * py + wy * cz - wz * cy
+                uy = ay + dwz * px - dwx * pz + wz * cx - wx * cz
+                uz = az + dwx * py - dwy * px + wx * cy - wy * cx
+                # Into this joint's frame: x_i = R^T x_parent.
+                ax = r00 * ux + r10 * uy + r20 * uz
+                ay = r01 * ux + r11 * uy + r21 * uz
+                az = r02 * ux + r12 * uy + r22 * uz
+                vx = r00 * wx + r10 * wy + r20 * wz
+                vy = r01 * wx + r11 * wy + r21 * wz
+                vz = r02 * wx + r12 * wy + r22 * wz
+                ddx = r00 * dwx + r10 * dwy + r20 * dwz
+                ddy = r01 * dwx + r11 * dwy + r21 * dwz
+                ddz = r02 * dwx + r12 * dwy + r22 * dwz
+                sv = work[ot + _QD]
+                sa = work[ot + _QDD]
+                # w = R^T w_p + e qd;  dw = R^T dw_p + e qdd + (R^T w_p) x e qd
+                wx = vx + ex * sv
+                wy = vy + ey * sv
+                wz = vz + ez * sv
+                dwx = ddx + ex * sa + (vy * ez - vz * ey) * sv
+                dwy = ddy + ey * sa + (vz * ex - vx * ez) * sv
+                dwz = ddz + ez * sa + (vx * ey - vy * ex) * sv
+                # Newton: F = m (a + dw x c + w x (w x c)) at the centre of mass c.
+                cx = wy * gz - wz * gy
+                cy = wz * gx - wx * gz
+                cz = wx * gy - wy * gx
+                fx = mass * (ax + dwy * gz - dwz * gy + wy * cz - wz * cy)
+                fy = mass * (ay + dwz * gx - dwx * gz + wz * cx - wx * cz)
+                fz = mass * (az + dwx * gy - dwy * gx + wx * cy - wy * cx)
+                # Euler: N = I dw + w x (I w); stored as the moment about the origin N + c x F.
+                hx = i00 * wx + i01 * wy + i02 * wz
+                hy = i10 * wx + i11 * wy + i12 * wz
+                hz = i20 * wx + i21 * wy + i22 * wz
+                work[ot + _F0] = fx
+                work[ot + _F1] = fy
+                work[ot + _F2] = fz
+                work[ot + _N0] = (i00 * dwx + i01 * dwy + i02 * dwz + wy * hz - wz * hy
+                                  + gy * fz - gz * fy)
+                work[ot + _N1] = (i10 * dwx + i11 * dwy + i12 * dwz + wz * hx - wx * hz
+                                  + gz * fx - gx * fz)
+                work[ot + _N2] = (i20 * dwx + i21 * dwy + i22 * dwz + wx * hy - wy * hx
+                                  + gx * fy - gy * fx)
+                work[ot + _W0] = wx
+                work[ot + _W1] = wy
+                work[ot + _W2] = wz
+                work[ot + _D0] = dwx
+                work[ot + _D1] = dwy
+                work[ot + _D2] = dwz
+                work[ot + _A0] = ax
+                work[ot + _A1] = ay
+                work[ot + _A2] = az
+        for i in range(n - 1, -1, -1):
+            o = np.uint64(i + 1) * _RNEA_BLOCK
+            c = o + _RNEA_BLOCK  # the child's block
+            px = table[i, C_P]
+            py = table[i, C_P + 1]
+            pz = table[i, C_P + 2]
+            ex = table[i, C_AXIS]
+            ey = table[i, C_AXIS + 1]
+            ez = table[i, C_AXIS + 2]
+            arm = table[i, C_ARMATURE]
+            fv = table[i, C_FV]
+            fc = table[i, C_FC]
+            if friction == FRICTION_GIVEN_SIGN:
+                for t in range(nb):
+                    work[o + np.uint64(t) + _TAU] = coulomb_sign[t0 + t, i]
+            for t in range(_U0, unb):
+                ot = o + t
+                ct = c + t
+                fx = work[ot + _F0] + work[ct + _T0]
+                fy = work[ot + _F1] + work[ct + _T1]
+                fz = work[ot + _F2] + work[ct + _T2]
+                nx = work[ot + _N0] + work[ct + _T3]
+                ny = work[ot + _N1] + work[ct + _T4]
+                nz = work[ot + _N2] + work[ct + _T5]
+                tau = ex * nx + ey * ny + ez * nz + arm * work[ot + _QDD]
+                if friction != FRICTION_OFF:
+                    sv = work[ot + _QD]
+                    if friction == FRICTION_GIVEN_SIGN:
+                        sg = work[ot + _TAU]
+                    elif sv > 0.0:
+                        sg = 1.0
+                    elif sv < 0.0:
+                        sg = -1.0
+                    else:
+                        sg = 0.0
+                    tau += fv * sv + fc * sg
+                work[ot + _TAU] = tau
+                # Force and moment on the parent, in the parent frame: R f, R n + p x (R f).
+                r00 = work[ot + _R0]
+                r01 = work[ot + _R1]
+                r02 = work[ot + _R2]
+                r10 = work[ot + _R3]
+                r11 = work[ot + _R4]
+                r12 = work[ot + _R5]
+                r20 = work[ot + _R6]
+                r21 = work[ot + _R7]
+                r22 = work[ot + _R8]
+                gx = r00 * fx + r01 * fy + r02 * fz
+                gy = r10 * fx + r11 * fy + r12 * fz
+                gz = r20 * fx + r21 * fy + r22 * fz
+                work[ot + _T0] = gx
+                work[ot + _T1] = gy
+                work[ot + _T2] = gz
+                work[ot + _T3] = r00 * nx + r01 * ny + r02 * nz + py * gz - pz * gy
+                work[ot + _T4] = r10 * nx + r11 * ny + r12 * nz + pz * gx - px * gz
+                work[ot + _T5] = r20 * nx + r21 * ny + r22 * nz + px * gy - py * gx
+            for t in range(nb):
+                out[t0 + t, i] = work[o + np.uint64(t) + _TAU]
 
 
 @_jit
@@ -343,109 +420,115 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
     n_t = q.shape[0]
     n = table.shape[0]
     m = points.shape[0]
-    # Rows 0-8: the rotation of the current joint from its parent; then 18 rows for the
-    # universe and for every joint, in the world frame: rotation (9), origin (3), angular
-    # velocity (3), origin velocity (3).
-    work = np.empty((9 + 18 * (n + 1), n_t))
-    for t in range(n_t):
-        for k in range(9, 27):
-            work[k, t] = 0.0
-        work[9, t] = 1.0
-        work[13, t] = 1.0
-        work[17, t] = 1.0
-    for i in range(n):
-        _joint_rotations(table, i, q, work, ZERO)
-        b = 9 + 18 * i  # the parent's rows
-        o = b + 18  # this joint's rows
-        px = table[i, C_P]
-        py = table[i, C_P + 1]
-        pz = table[i, C_P + 2]
-        ex = table[i, C_AXIS]
-        ey = table[i, C_AXIS + 1]
-        ez = table[i, C_AXIS + 2]
-        for t in range(n_t):
-            r00 = work[b, t]
-            r01 = work[b + 1, t]
-            r02 = work[b + 2, t]
-            r10 = work[b + 3, t]
-            r11 = work[b + 4, t]
-            r12 = work[b + 5, t]
-            r20 = work[b + 6, t]
-            r21 = work[b + 7, t]
-            r22 = work[b + 8, t]
-            wx = work[b + 12, t]
-            wy = work[b + 13, t]
-            wz = work[b + 14, t]
-            # Lever from the parent origin to this origin, in world axes.
-            lx = r00 * px + r01 * py + r02 * pz
-            ly = r10 * px + r11 * py + r12 * pz
-            lz = r20 * px + r21 * py + r22 * pz
-            work[o + 9, t] = work[b + 9, t] + lx
-            work[o + 10, t] = work[b + 10, t] + ly
-            work[o + 11, t] = work[b + 11, t] + lz
-            work[o + 15, t] = work[b + 15, t] + wy * lz - wz * ly
-            work[o + 16, t] = work[b + 16, t] + wz * lx - wx * lz
-            work[o + 17, t] = work[b + 17, t] + wx * ly - wy * lx
-            c0 = work[0, t]
-            c1 = work[1, t]
-            c2 = work[2, t]
-            c3 = work[3, t]
-            c4 = work[4, t]
-            c5 = work[5, t]
-            c6 = work[6, t]
-            c7 = work[7, t]
-            c8 = work[8, t]
-            n00 = r00 * c0 + r01 * c3 + r02 * c6
-            n01 = r00 * c1 + r01 * c4 + r02 * c7
-            n02 = r00 * c2 + r01 * c5 + r02 * c8
-            n10 = r10 * c0 + r11 * c3 + r12 * c6
-            n11 = r10 * c1 + r11 * c4 + r12 * c7
-            n12 = r10 * c2 + r11 * c5 + r12 * c8
-            n20 = r20 * c0 + r21 * c3 + r22 * c6
-            n21 = r20 * c1 + r21 * c4 + r22 * c7
-            n22 = r20 * c2 + r21 * c5 + r22 * c8
-            work[o, t] = n00
-            work[o + 1, t] = n01
-            work[o + 2, t] = n02
-            work[o + 3, t] = n10
-            work[o + 4, t] = n11
-            work[o + 5, t] = n12
-            work[o + 6, t] = n20
-            work[o + 7, t] = n21
-            work[o + 8, t] = n22
-            sv = qd[t, i]
-            work[o + 12, t] = wx + (n00 * ex + n01 * ey + n02 * ez) * sv
-            work[o + 13, t] = wy + (n10 * ex + n11 * ey + n12 * ez) * sv
-            work[o + 14, t] = wz + (n20 * ex + n21 * ey + n22 * ez) * sv
-    for k in range(m):
-        j = int(points[k, 0])
-        bx = points[k, 1]
-        by = points[k, 2]
-        bz = points[k, 3]
-        if j < 0:
-            # Fixed to the universe (the world frame): the offset is the position.
-            for t in range(n_t):
-                pos_out[t, k, 0] = bx
-                pos_out[t, k, 1] = by
-                pos_out[t, k, 2] = bz
-                vel_out[t, k, 0] = 0.0
-                vel_out[t, k, 1] = 0.0
-                vel_out[t, k, 2] = 0.0
-            continue
-        o = 9 + 18 * (j + 1)
-        for t in range(n_t):
-            lx = work[o, t] * bx + work[o + 1, t] * by + work[o + 2, t] * bz
-            ly = work[o + 3, t] * bx + work[o + 4, t] * by + work[o + 5, t] * bz
-            lz = work[o + 6, t] * bx + work[o + 7, t] * by + work[o + 8, t] * bz
-            wx = work[o + 12, t]
-            wy = work[o + 13, t]
-            wz = work[o + 14, t]
-            pos_out[t, k, 0] = work[o + 9, t] + lx
-            pos_out[t, k, 1] = work[o + 10, t] + ly
-            pos_out[t, k, 2] = work[o + 11, t] + lz
-            vel_out[t, k, 0] = work[o + 15, t] + wy * lz - wz * ly
-            vel_out[t, k, 1] = work[o + 16, t] + wz * lx - wx * lz
-            vel_out[t, k, 2] = work[o + 17, t] + wx * ly - wy * lx
+    # Block 0 is the universe (the world frame, at rest), block i + 1 joint i.
+    work = np.empty((n + 1) * 28 * _CHUNK)
+    for t0 in range(0, n_t, _CHUNK):
+        nb = min(_CHUNK, n_t - t0)
+        unb = np.uint64(nb)
+        for t in range(_U0, unb):
+            for k in range(9, 27):
+                work[np.uint64(k) * _STRIDE + t] = 0.0
+            work[_G0 + t] = 1.0
+            work[_G4 + t] = 1.0
+            work[_G8 + t] = 1.0
+        for i in range(n):
+            o = np.uint64(i + 1) * _FK_BLOCK  # this joint's block
+            b = o - _FK_BLOCK  # the parent's
+            _joint_rotations(table, i, q, t0, nb, work, o)
+            for t in range(nb):
+                work[o + np.uint64(t) + _KQD] = qd[t0 + t, i]
+            px = table[i, C_P]
+            py = table[i, C_P + 1]
+            pz = table[i, C_P + 2]
+            ex = table[i, C_AXIS]
+            ey = table[i, C_AXIS + 1]
+            ez = table[i, C_AXIS + 2]
+            for t in range(_U0, unb):
+                ot = o + t
+                bt = b + t
+                r00 = work[bt + _G0]
+                r01 = work[bt + _G1]
+                r02 = work[bt + _G2]
+                r10 = work[bt + _G3]
+                r11 = work[bt + _G4]
+                r12 = work[bt + _G5]
+                r20 = work[bt + _G6]
+                r21 = work[bt + _G7]
+                r22 = work[bt + _G8]
+                wx = work[bt + _V0]
+                wy = work[bt + _V1]
+                wz = work[bt + _V2]
+                # Lever from the parent origin to this origin, in world axes.
+                lx = r00 * px + r01 * py + r02 * pz
+                ly = r10 * px + r11 * py + r12 * pz
+                lz = r20 * px + r21 * py + r22 * pz
+                work[ot + _P0] = work[bt + _P0] + lx
+                work[ot + _P1] = work[bt + _P1] + ly
+                work[ot + _P2] = work[bt + _P2] + lz
+                work[ot + _L0] = work[bt + _L0] + wy * lz - wz * ly
+                work[ot + _L1] = work[bt + _L1] + wz * lx - wx * lz
+                work[ot + _L2] = work[bt + _L2] + wx * ly - wy * lx
+                c0 = work[ot + _J0]
+                c1 = work[ot + _J1]
+                c2 = work[ot + _J2]
+                c3 = work[ot + _J3]
+                c4 = work[ot + _J4]
+                c5 = work[ot + _J5]
+                c6 = work[ot + _J6]
+                c7 = work[ot + _J7]
+                c8 = work[ot + _J8]
+                n00 = r00 * c0 + r01 * c3 + r02 * c6
+                n01 = r00 * c1 + r01 * c4 + r02 * c7
+                n02 = r00 * c2 + r01 * c5 + r02 * c8
+                n10 = r10 * c0 + r11 * c3 + r12 * c6
+                n11 = r10 * c1 + r11 * c4 + r12 * c7
+                n12 = r10 * c2 + r11 * c5 + r12 * c8
+                n20 = r20 * c0 + r21 * c3 + r22 * c6
+                n21 = r20 * c1 + r21 * c4 + r22 * c7
+                n22 = r20 * c2 + r21 * c5 + r22 * c8
+                work[ot + _G0] = n00
+                work[ot + _G1] = n01
+                work[ot + _G2] = n02
+                work[ot + _G3] = n10
+                work[ot + _G4] = n11
+                work[ot + _G5] = n12
+                work[ot + _G6] = n20
+                work[ot + _G7] = n21
+                work[ot + _G8] = n22
+                sv = work[ot + _KQD]
+                work[ot + _V0] = wx + (n00 * ex + n01 * ey + n02 * ez) * sv
+                work[ot + _V1] = wy + (n10 * ex + n11 * ey + n12 * ez) * sv
+                work[ot + _V2] = wz + (n20 * ex + n21 * ey + n22 * ez) * sv
+        for k in range(m):
+            j = int(points[k, 0])
+            bx = points[k, 1]
+            by = points[k, 2]
+            bz = points[k, 3]
+            if j < 0:
+                # Fixed to the universe (the world frame): the offset is the position.
+                for t in range(nb):
+                    pos_out[t0 + t, k, 0] = bx
+                    pos_out[t0 + t, k, 1] = by
+                    pos_out[t0 + t, k, 2] = bz
+                    vel_out[t0 + t, k, 0] = 0.0
+                    vel_out[t0 + t, k, 1] = 0.0
+                    vel_out[t0 + t, k, 2] = 0.0
+                continue
+            o = np.uint64(j + 1) * _FK_BLOCK
+            for t in range(nb):
+                ot = o + np.uint64(t)
+                lx = work[ot + _G0] * bx + work[ot + _G1] * by + work[ot + _G2] * bz
+                ly = work[ot + _G3] * bx + work[ot + _G4] * by + work[ot + _G5] * bz
+                lz = work[ot + _G6] * bx + work[ot + _G7] * by + work[ot + _G8] * bz
+                wx = work[ot + _V0]
+                wy = work[ot + _V1]
+                wz = work[ot + _V2]
+                pos_out[t0 + t, k, 0] = work[ot + _P0] + lx
+                pos_out[t0 + t, k, 1] = work[ot + _P1] + ly
+                pos_out[t0 + t, k, 2] = work[ot + _P2] + lz
+                vel_out[t0 + t, k, 0] = work[ot + _L0] + wy * lz - wz * ly
+                vel_out[t0 + t, k, 1] = work[ot + _L1] + wz * lx - wx * lz
+                vel_out[t0 + t, k, 2] = work[ot + _L2] + wx * ly - wy * lx
 
 
 def warmup() -> None:

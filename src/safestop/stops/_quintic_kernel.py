@@ -48,7 +48,12 @@ if njit is not None:
         q, qd, qdd = horner_many(poly, np.full(1, tau))
         return q[0], qd[0], qdd[0]
 
-    from safestop.robot.kernels import FRICTION_GIVEN_SIGN, point_kinematics_batch, rnea_batch_into
+    from safestop.robot.kernels import (
+        FRICTION_GIVEN_SIGN,
+        point_kinematics_batch,
+        rnea_batch_into,
+        rnea_workspace,
+    )
 
     # Instants per batched RNEA after the probe. Each call costs about as much as one state
     # beyond its states, so a feasible test (every instant) wants few calls, an infeasible one
@@ -113,7 +118,7 @@ if njit is not None:
         ``probe[0]`` alone (the one that violated last: a too-short stop fails at the same few
         instants of one search), then the others in blocks of ``_BLOCK`` (one batched RNEA
         each). ``probe[0]`` is set to the instant found violating; ``probe`` holds at least
-        ``_BLOCK + 1`` integers; ``work`` is the RNEA's work array (15 + 15 nq, ``_BLOCK``).
+        ``_BLOCK + 1`` integers; ``work`` is the RNEA's work array (``kernels.rnea_workspace``).
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
@@ -178,7 +183,7 @@ if njit is not None:
         """:func:`_violation_probed` probing the first instant after the start."""
         probe = np.empty(bq.shape[0] + 1, dtype=np.int64)
         probe[0] = min(1, u.shape[0] - 1)
-        work = np.empty((15 + 15 * q0.shape[0], bq.shape[0]))
+        work = rnea_workspace(q0.shape[0])
         return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs,
                                  out, probe, work)
 
@@ -249,7 +254,7 @@ if njit is not None:
         out = np.empty((block, nq))
         probe = np.empty(block + 1, dtype=np.int64)
         probe[0] = min(1, u.shape[0] - 1)
-        work = np.empty((15 + 15 * nq, block))
+        work = rnea_workspace(nq)
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
