@@ -197,9 +197,9 @@ def test_the_vectorised_kernels_give_their_python_source_numbers_bit_for_bit(nam
     qd[rng.random((n_t, n)) < 0.2] = 0.0
     sign = np.sign(rng.uniform(-1.0, 1.0, (n_t, n)))
     out = [np.full((n_t, n), np.nan) for _ in range(2)]
-    kernels.rnea_batch_into(table, chain.gravity, q, qd, qdd, sign, friction, out[0], kernels.rnea_workspace(n))
+    kernels.rnea_batch_into(table, chain.gravity, q, qd, qdd, sign, friction, out[0], kernels.rnea_workspace(n), n_t)
     kernels.rnea_batch_into.py_func(table, chain.gravity, q, qd, qdd, sign, friction, out[1],
-                                    kernels.rnea_workspace(n))
+                                    kernels.rnea_workspace(n), n_t)
     assert np.array_equal(out[0], out[1])
     m = points.shape[0]
     fk = [np.full((n_t, m, 3), np.nan) for _ in range(4)]

@@ -10,11 +10,11 @@ import os
 
 import numpy as np
 
-#: ``True``, ``False`` and ``0`` for the arguments of compiled kernels. Numba types a literal
+#: ``True``, ``False``, ``0`` and ``1`` for the arguments of compiled kernels. Numba types a literal
 #: argument at a call site (``True``, ``0``) as a constant and compiles a separate copy of the
 #: callee for it, seconds of first-run compilation each; NumPy scalars are typed as plain
 #: ``bool`` / ``int64``, so every call site shares one copy of the same code.
-TRUE, FALSE, ZERO = np.bool_(True), np.bool_(False), np.int64(0)
+TRUE, FALSE, ZERO, ONE = np.bool_(True), np.bool_(False), np.int64(0), np.int64(1)
 
 
 def optional_njit():

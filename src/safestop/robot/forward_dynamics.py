@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from safestop.numba_support import optional_njit
+from safestop.numba_support import ONE, optional_njit
 from safestop.robot.kernels import (
     AXIS_GENERAL,
     C_ARMATURE,
@@ -462,7 +462,7 @@ def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     for i in range(n):
         acc[i] = qdd_ref[i] + kp * (q_ref[i] - q[i]) + kd * (qd_ref[i] - qd[i])
     rnea_batch_into(table, gravity, q.reshape(1, n), qd.reshape(1, n), acc.reshape(1, n), acc.reshape(1, n),
-                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rnea_workspace_size(n)])
+                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rnea_workspace_size(n)], ONE)
     n_sat = 0
     for i in range(n):
         sv = qd[i]

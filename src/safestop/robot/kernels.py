@@ -107,6 +107,24 @@ def _jit(fn):
     return _njit(cache=True, fastmath=False, nogil=True)(fn)
 
 
+def _jit_no_nrt(fn):
+    """:func:`_jit` without reference counting, for a kernel that allocates nothing.
+
+    ``_nrt`` is one of Numba's compiler options (``numba.core.options``) rather than of its
+    documented ``njit`` arguments; such a function may only use the arrays it is given.
+    """
+    if _njit is None:
+        return fn
+    return _njit(cache=True, fastmath=False, nogil=True, _nrt=False)(fn)
+
+
+def _jit_inline(fn):
+    """:func:`_jit` for a helper that Numba inlines into its callers (its IR, not a call)."""
+    if _njit is None:
+        return fn
+    return _njit(cache=True, fastmath=False, nogil=True, inline="always")(fn)
+
+
 @_jit
 def rnea_workspace_size(n: int) -> int:
     """The length of the work array of :func:`rnea_batch_into` for ``n`` joints, any batch."""
@@ -123,7 +141,7 @@ def rnea_workspace(n: int) -> np.ndarray:
     return np.empty(rnea_workspace_size(n))
 
 
-@_jit
+@_jit_inline
 def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
                      work: np.ndarray, o: np.uint64) -> None:
     """Write R_placement Rot(axis_i, q[t0 + t, i]) of joint ``i`` into rows ``o`` .. ``o + 8``.
@@ -199,18 +217,22 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
         (T, n) output torques.
     """
     rnea_batch_into(table, gravity, q, qd, qdd, coulomb_sign, friction, out,
-                    rnea_workspace(table.shape[0]))
+                    rnea_workspace(table.shape[0]), q.shape[0])
 
 
-@_jit
+@_jit_no_nrt
 def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
-                    work: np.ndarray) -> None:
-    """:func:`rnea_batch` with the caller's work array, from :func:`rnea_workspace`.
+                    work: np.ndarray, n_t: int) -> None:
+    """:func:`rnea_batch` for the first ``n_t`` rows, with the caller's work array.
 
-    For callers in a compiled loop that must not allocate on every call.
+    For callers in a compiled loop that must not allocate on every call: ``work`` comes from
+    :func:`rnea_workspace`, and the row count replaces slices of the inputs (every slice is a
+    new array view, reference-counted on creation and release). Compiled without reference
+    counting (Numba's ``_nrt=False``): it allocates nothing and only reads and writes the
+    arrays its caller holds, so the increments and decrements of its array arguments at entry
+    and exit were pure overhead, a few per cent of approach (2)'s cycle.
     """
-    n_t = q.shape[0]
     n = table.shape[0]
     g0 = -gravity[0]
     g1 = -gravity[1]

@@ -8,8 +8,8 @@ import math
 import numpy as np
 
 from safestop.numba_support import FALSE as _FULL
+from safestop.numba_support import ONE, ZERO, optional_njit
 from safestop.numba_support import TRUE as _EARLY
-from safestop.numba_support import ZERO, optional_njit
 
 sample_states = None
 first_feasible = None
@@ -62,7 +62,10 @@ if njit is not None:
     # size changes no result: a test's value is a max, its sign exact.
     _BLOCK = np.int64(10)
 
-    @njit(cache=True)
+    # Without reference counting (Numba's ``_nrt`` compiler option, see kernels._jit_no_nrt):
+    # these allocate nothing, and the increments and decrements of their array arguments at
+    # every call, for every instant of every test, were about 5 % of approach (2)'s cycle.
+    @njit(cache=True, _nrt=False)
     def _coefficients(v0, a0, T, c3, c4, c5):
         """(c3, c4, c5) of the return-to-start quintic of duration T, written into the arrays."""
         for m in range(v0.shape[0]):
@@ -70,7 +73,7 @@ if njit is not None:
             c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
             c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _instant(q0, v0, a0, T, c3, c4, c5, u, j, k, bq, bqd, bqdd, bs):
         """Write the state of the stop at instant ``u[j] T`` into row ``k`` of the block."""
         nq = q0.shape[0]
@@ -145,7 +148,7 @@ if njit is not None:
         if early:
             jp = probe[0]
             _instant(q0, v0, a0, T, c3, c4, c5, u, jp, ZERO, bq, bqd, bqdd, bs)
-            rnea_batch_into(table, gravity, bq[:1], bqd[:1], bqdd[:1], bs[:1], FRICTION_GIVEN_SIGN, out[:1], work)
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, ONE)
             for m in range(nq):
                 r = abs(out[0, m]) / tau_max[m]
                 if r > worst:
@@ -165,8 +168,7 @@ if njit is not None:
                     probe[1 + nb] = j
                     nb += 1
                 j += 1
-            rnea_batch_into(table, gravity, bq[:nb], bqd[:nb], bqdd[:nb], bs[:nb], FRICTION_GIVEN_SIGN, out[:nb],
-                            work)
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb)
             for k in range(nb):
                 for m in range(nq):
                     r = abs(out[k, m]) / tau_max[m]
