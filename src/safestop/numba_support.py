@@ -6,7 +6,10 @@ kernel's reference implementation instead (the tests compare the two).
 
 from __future__ import annotations
 
+import hashlib
 import os
+import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -36,3 +39,97 @@ def njit_or_plain(*args, **kwargs):
     if args and callable(args[0]):
         return args[0]
     return lambda f: f
+
+
+# --- a kernel cache that follows the kernels' sources ---------------------------------------
+#: The file, in the package's cache folder, that records which sources the cache was built from.
+STAMP_NAME = "safestop-kernel-sources.sha256"
+
+
+def kernel_sources_digest(package_dir: Path) -> str:
+    """SHA-256 over the package's modules that define compiled functions (those naming ``njit``).
+
+    Numba's on-disk cache checks only the source file of the function it caches. A compiled
+    function that calls a kernel in another module holds its own compiled copy of that
+    kernel, so after an edit of ``kernels.py`` alone (or a ``git pull`` in an editable
+    install) the cached caller would silently keep the old kernel. A digest of all of them
+    tells when every cache entry of the package is out of date.
+    """
+    h = hashlib.sha256()
+    for path in compiled_modules(package_dir):
+        h.update(path.relative_to(package_dir).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def compiled_modules(package_dir: Path) -> list[Path]:
+    """The package's modules that define compiled functions: those whose source names ``njit``."""
+    return [p for p in sorted(package_dir.rglob("*.py")) if b"njit" in p.read_bytes()]
+
+
+def _probe() -> None:
+    """A function for Numba's cache locators, which want one (only its file matters here)."""
+
+
+def kernel_cache_dirs(package_dir: Path) -> list[Path]:
+    """The folders where Numba keeps the cache files of the package's compiled modules, as
+    Numba's own cache locators choose them (``NUMBA_CACHE_DIR``, the ``__pycache__`` beside the
+    source, or the user's cache folder for a read-only install); the package root's first."""
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in Numba 0.68
+    sources = {package_dir: package_dir / "__init__.py"}
+    for module in compiled_modules(package_dir):
+        sources.setdefault(module.parent, module)
+    out = []
+    for source in sources.values():
+        for cls in impl._locator_classes:
+            loc = cls.from_function(_probe, str(source))
+            if loc is not None:
+                out.append(Path(loc.get_cache_path()))
+                break
+    return out
+
+
+def refresh_kernel_cache(package_dir: Path, dirs: list[Path]) -> int:
+    """Delete the package's Numba cache files when the compiled modules' sources changed.
+
+    Compares :func:`kernel_sources_digest` with the stamp left in ``dirs[0]``; on a
+    difference (or no stamp) removes every ``.nbi`` / ``.nbc`` file of ``dirs`` and writes the
+    new stamp. Returns the number of files removed.
+    """
+    stamp = dirs[0] / STAMP_NAME
+    digest = kernel_sources_digest(package_dir)
+    try:
+        if stamp.read_text().strip() == digest:
+            return 0
+    except OSError:
+        pass
+    removed = 0
+    for d in dirs:
+        if not d.is_dir():
+            continue
+        for f in d.iterdir():
+            if f.suffix in (".nbi", ".nbc"):
+                f.unlink(missing_ok=True)
+                removed += 1
+    dirs[0].mkdir(parents=True, exist_ok=True)
+    tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(digest + "\n")
+    tmp.replace(stamp)  # atomic: a concurrent reader sees the old stamp or the new one
+    return removed
+
+
+def _refresh_on_import() -> None:
+    if optional_njit() is None:
+        return
+    package = Path(__file__).resolve().parent
+    try:
+        dirs = kernel_cache_dirs(package)
+        if dirs:
+            refresh_kernel_cache(package, dirs)
+    except OSError as exc:
+        warnings.warn(f"safestop: could not check Numba's kernel cache ({exc}); if a kernel module "
+                      "was edited, delete the cache files", stacklevel=2)
+
+
+_refresh_on_import()

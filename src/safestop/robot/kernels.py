@@ -19,6 +19,10 @@ import math
 
 import numpy as np
 
+# Imported first for its side effect: it clears Numba's cache of the package when a compiled
+# module's source changed (numba_support.refresh_kernel_cache).
+import safestop.numba_support  # noqa: F401
+
 try:
     from numba import njit as _njit
 
