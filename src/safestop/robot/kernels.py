@@ -76,8 +76,9 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), 
 # for bit those of the plain-Python function (``.py_func``, tested). Every table entry is
 # loaded once per joint and chunk, not once per state.
 
-#: States per chunk of the batch. 12 was the fastest of 8, 12, 16, 20 and 32 for batches of
-#: 10-41 states (the stop-time search's blocks, the swept distance's instants) on AVX2.
+#: States per chunk of the batch. Of 8, 12, 16, 20 and 32, 12 was the fastest for a batch of 10
+#: (a block of the stop-time search) and within 7 % of the fastest for 20 and 41 (a whole test,
+#: the swept distance's instants), on AVX2 (a one-off measurement on the project's VM).
 _CHUNK = 12
 _U0 = np.uint64(0)
 _STRIDE = np.uint64(_CHUNK)
