@@ -77,7 +77,7 @@ def test_the_cache_folders_are_those_numba_caches_the_kernels_in():
     from safestop.robot import kernels
 
     package = Path(ns.__file__).resolve().parent
-    dirs = ns.kernel_cache_dirs(package)
+    dirs = ns.kernel_cache_dirs(package, ns.compiled_modules(package))
     assert dirs[0].parent == package or dirs[0].name.startswith("safestop_")
     assert Path(kernels.rnea_batch._cache._cache_path) in dirs  # Numba's own choice
 

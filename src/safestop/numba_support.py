@@ -46,39 +46,45 @@ def njit_or_plain(*args, **kwargs):
 STAMP_NAME = "safestop-kernel-sources.sha256"
 
 
-def kernel_sources_digest(package_dir: Path) -> str:
+def kernel_sources_digest(package_dir: Path, modules: dict[Path, bytes] | None = None) -> str:
     """SHA-256 over the package's modules that define compiled functions (those naming ``njit``).
 
     Numba's on-disk cache checks only the source file of the function it caches. A compiled
     function that calls a kernel in another module holds its own compiled copy of that
     kernel, so after an edit of ``kernels.py`` alone (or a ``git pull`` in an editable
     install) the cached caller would silently keep the old kernel. A digest of all of them
-    tells when every cache entry of the package is out of date.
+    tells when every cache entry of the package is out of date. ``modules``: the
+    :func:`compiled_modules` of ``package_dir``, when the caller has read them already.
     """
+    if modules is None:
+        modules = compiled_modules(package_dir)
     h = hashlib.sha256()
-    for path in compiled_modules(package_dir):
-        h.update(path.relative_to(package_dir).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    for path, source in modules.items():
+        h.update(path.relative_to(package_dir).as_posix().encode() + b"\0" + source + b"\0")
     return h.hexdigest()
 
 
-def compiled_modules(package_dir: Path) -> list[Path]:
-    """The package's modules that define compiled functions: those whose source names ``njit``."""
-    return [p for p in sorted(package_dir.rglob("*.py")) if b"njit" in p.read_bytes()]
+def compiled_modules(package_dir: Path) -> dict[Path, bytes]:
+    """The package's modules that define compiled functions (those whose source names
+    ``njit``), in path order, with their sources."""
+    sources = ((p, p.read_bytes()) for p in sorted(package_dir.rglob("*.py")))
+    return {p: data for p, data in sources if b"njit" in data}
 
 
 def _probe() -> None:
     """A function for Numba's cache locators, which want one (only its file matters here)."""
 
 
-def kernel_cache_dirs(package_dir: Path) -> list[Path]:
+def kernel_cache_dirs(package_dir: Path, modules: dict[Path, bytes]) -> list[Path]:
     """The folders where Numba keeps the cache files of the package's compiled modules, as
     Numba's own cache locators choose them (``NUMBA_CACHE_DIR``, the ``__pycache__`` beside the
-    source, or the user's cache folder for a read-only install); the package root's first."""
+    source, or the user's cache folder for a read-only install) for the folders of ``modules``
+    (:func:`compiled_modules`); the package root's first."""
     from numba.core import caching
 
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in Numba 0.68
     sources = {package_dir: package_dir / "__init__.py"}
-    for module in compiled_modules(package_dir):
+    for module in modules:
         sources.setdefault(module.parent, module)
     out = []
     for source in sources.values():
@@ -90,15 +96,16 @@ def kernel_cache_dirs(package_dir: Path) -> list[Path]:
     return out
 
 
-def refresh_kernel_cache(package_dir: Path, dirs: list[Path]) -> int:
+def refresh_kernel_cache(package_dir: Path, dirs: list[Path], modules: dict[Path, bytes] | None = None) -> int:
     """Delete the package's Numba cache files when the compiled modules' sources changed.
 
     Compares :func:`kernel_sources_digest` with the stamp left in ``dirs[0]``; on a
     difference (or no stamp) removes every ``.nbi`` / ``.nbc`` file of ``dirs`` and writes the
-    new stamp. Returns the number of files removed.
+    new stamp. Returns the number of files removed. ``modules`` as for
+    :func:`kernel_sources_digest`.
     """
     stamp = dirs[0] / STAMP_NAME
-    digest = kernel_sources_digest(package_dir)
+    digest = kernel_sources_digest(package_dir, modules)
     try:
         if stamp.read_text().strip() == digest:
             return 0
@@ -124,9 +131,10 @@ def _refresh_on_import() -> None:
         return
     package = Path(__file__).resolve().parent
     try:
-        dirs = kernel_cache_dirs(package)
+        modules = compiled_modules(package)  # read once: the folders and the digest both need them
+        dirs = kernel_cache_dirs(package, modules)
         if dirs:
-            refresh_kernel_cache(package, dirs)
+            refresh_kernel_cache(package, dirs, modules)
     except OSError as exc:
         warnings.warn(f"safestop: could not check Numba's kernel cache ({exc}); if a kernel module "
                       "was edited, delete the cache files", stacklevel=2)

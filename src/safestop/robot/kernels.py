@@ -104,30 +104,20 @@ _RNEA_BLOCK = np.uint64(33 * _CHUNK)
 _FK_BLOCK = np.uint64(28 * _CHUNK)
 
 
-def _jit(fn):
-    """``njit`` with the project's options, or the plain function without Numba."""
+def _jit(fn=None, **options):
+    """``njit`` with the project's options and ``options``, or the plain function without Numba.
+
+    ``@_jit`` for a kernel; ``@_jit(_nrt=False)`` for one that allocates nothing and only
+    indexes the arrays it is given, compiled without reference counting (``_nrt`` is one of
+    Numba's compiler options, ``numba.core.options``, rather than a documented ``njit``
+    argument); ``@_jit(inline="always")`` for a helper that Numba inlines into its callers.
+    """
+    if fn is None:
+        return lambda f: _jit(f, **options)
     if _njit is None:
         return fn
     # nogil: the kernels touch no Python objects, so threaded callers can run them in parallel.
-    return _njit(cache=True, fastmath=False, nogil=True)(fn)
-
-
-def _jit_no_nrt(fn):
-    """:func:`_jit` without reference counting, for a kernel that allocates nothing.
-
-    ``_nrt`` is one of Numba's compiler options (``numba.core.options``) rather than of its
-    documented ``njit`` arguments; such a function may only use the arrays it is given.
-    """
-    if _njit is None:
-        return fn
-    return _njit(cache=True, fastmath=False, nogil=True, _nrt=False)(fn)
-
-
-def _jit_inline(fn):
-    """:func:`_jit` for a helper that Numba inlines into its callers (its IR, not a call)."""
-    if _njit is None:
-        return fn
-    return _njit(cache=True, fastmath=False, nogil=True, inline="always")(fn)
+    return _njit(cache=True, fastmath=False, nogil=True, **options)(fn)
 
 
 @_jit
@@ -146,7 +136,7 @@ def rnea_workspace(n: int) -> np.ndarray:
     return np.empty(rnea_workspace_size(n))
 
 
-@_jit_inline
+@_jit(inline="always")
 def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
                      work: np.ndarray, o: np.uint64) -> None:
     """Write R_placement Rot(axis_i, q[t0 + t, i]) of joint ``i`` into rows ``o`` .. ``o + 8``.
@@ -225,7 +215,7 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
                     rnea_workspace(table.shape[0]), q.shape[0])
 
 
-@_jit_no_nrt
+@_jit(_nrt=False)
 def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
                     work: np.ndarray, n_t: int) -> None:

@@ -62,7 +62,7 @@ if njit is not None:
     # size changes no result: a test's value is a max, its sign exact.
     _BLOCK = np.int64(10)
 
-    # Without reference counting (Numba's ``_nrt`` compiler option, see kernels._jit_no_nrt):
+    # Without reference counting (Numba's ``_nrt`` compiler option, see kernels._jit):
     # these allocate nothing, and the increments and decrements of their array arguments at
     # every call, for every instant of every test, were about 5 % of approach (2)'s cycle.
     @njit(cache=True, _nrt=False)
