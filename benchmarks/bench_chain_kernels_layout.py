@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
 import json
 import os
 import re
@@ -67,10 +68,16 @@ def _child(build: str, baseline: str, batches: list[int], reps: int, out_dir: Pa
     k = _load(build, baseline, out_dir)
     rnea, fk = k.rnea_batch_into, k.point_kinematics_batch
 
-    @numba.njit
-    def rnea_loop(table, g, q, qd, qdd, sign, out, work, reps):
-        for _ in range(reps):
-            rnea(table, g, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, work)
+    if "n_t" in inspect.signature(rnea.py_func).parameters:  # since 9645cb5: the row count
+        @numba.njit
+        def rnea_loop(table, g, q, qd, qdd, sign, out, work, reps):
+            for _ in range(reps):
+                rnea(table, g, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, work, q.shape[0])
+    else:
+        @numba.njit
+        def rnea_loop(table, g, q, qd, qdd, sign, out, work, reps):
+            for _ in range(reps):
+                rnea(table, g, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, work)
 
     @numba.njit
     def fk_loop(table, points, q, qd, pos, vel, reps):
