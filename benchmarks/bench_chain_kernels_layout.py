@@ -68,7 +68,20 @@ def _child(build: str, baseline: str, batches: list[int], reps: int, out_dir: Pa
     k = _load(build, baseline, out_dir)
     rnea, fk = k.rnea_batch_into, k.point_kinematics_batch
 
-    if "n_t" in inspect.signature(rnea.py_func).parameters:  # since 9645cb5: the row count
+    params = inspect.signature(rnea.py_func).parameters
+    if "trig" in params:  # since the vectorised sine and cosine: time them (the search's choice)
+        trig = k.SINCOS_VECTOR
+
+        @numba.njit
+        def rnea_loop(table, g, q, qd, qdd, sign, out, work, reps):
+            for _ in range(reps):
+                rnea(table, g, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, work, q.shape[0], trig)
+
+        @numba.njit
+        def fk_loop(table, points, q, qd, pos, vel, reps):
+            for _ in range(reps):
+                fk(table, points, q, qd, pos, vel, trig)
+    elif "n_t" in params:  # since 9645cb5: the row count
         @numba.njit
         def rnea_loop(table, g, q, qd, qdd, sign, out, work, reps):
             for _ in range(reps):
@@ -79,10 +92,11 @@ def _child(build: str, baseline: str, batches: list[int], reps: int, out_dir: Pa
             for _ in range(reps):
                 rnea(table, g, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, work)
 
-    @numba.njit
-    def fk_loop(table, points, q, qd, pos, vel, reps):
-        for _ in range(reps):
-            fk(table, points, q, qd, pos, vel)
+    if "trig" not in params:
+        @numba.njit
+        def fk_loop(table, points, q, qd, pos, vel, reps):
+            for _ in range(reps):
+                fk(table, points, q, qd, pos, vel)
 
     robot = build_panda()
     chain = SerialChain.from_robot(robot)

@@ -85,11 +85,15 @@ def main() -> None:
         ("rnea", "SerialChain.rnea (friction, given sign)",
          lambda: chain.rnea(q, qd, qdd, sign)),
         ("rnea", "kernels.rnea_batch (bare, out given)",
-         lambda: k.rnea_batch(table, grav, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out)),
+         lambda: k.rnea_batch(table, grav, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, k.SINCOS_LIBRARY)),
+        ("rnea", "kernels.rnea_batch (bare, out given, vectorised sin/cos)",
+         lambda: k.rnea_batch(table, grav, q, qd, qdd, sign, k.FRICTION_GIVEN_SIGN, out, k.SINCOS_VECTOR)),
         ("points", f"pinocchio FK + {len(fids)} frame vel x {n_t}", pin_points),
         ("points", "SerialChain.point_kinematics", lambda: chain.point_kinematics(q, qd)),
         ("points", "kernels.point_kinematics_batch (bare)",
-         lambda: k.point_kinematics_batch(table, points, q, qd, pos, vel)),
+         lambda: k.point_kinematics_batch(table, points, q, qd, pos, vel, k.SINCOS_LIBRARY)),
+        ("points", "kernels.point_kinematics_batch (bare, vectorised sin/cos)",
+         lambda: k.point_kinematics_batch(table, points, q, qd, pos, vel, k.SINCOS_VECTOR)),
     ]
     print(f"Panda, batch of {n_t} states, median over {args.reps} reps "
           f"(pinocchio {pin.__version__})")

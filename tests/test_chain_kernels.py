@@ -184,8 +184,8 @@ _CHAINS: dict[str, SerialChain] = {}
 @settings(max_examples=40, deadline=None)
 @given(st.sampled_from(["panda", "ur5", "xarm7"]), st.integers(1, 3 * kernels._CHUNK + 1),
        st.sampled_from([kernels.FRICTION_OFF, kernels.FRICTION_GIVEN_SIGN, kernels.FRICTION_SIGN_QD]),
-       st.integers(0, 2**32 - 1))
-def test_the_vectorised_kernels_give_their_python_source_numbers_bit_for_bit(name, n_t, friction, seed):
+       st.integers(0, 2**32 - 1), st.sampled_from([kernels.SINCOS_LIBRARY, kernels.SINCOS_VECTOR]))
+def test_the_vectorised_kernels_give_their_python_source_numbers_bit_for_bit(name, n_t, friction, seed, trig):
     """The compiled loops over the states are vectorised (chunks of ``_CHUNK``, several states
     per instruction); each state must still see the scalar operations of the source in their
     order, so the torques, positions and velocities are the plain-Python function's exactly,
@@ -197,14 +197,15 @@ def test_the_vectorised_kernels_give_their_python_source_numbers_bit_for_bit(nam
     qd[rng.random((n_t, n)) < 0.2] = 0.0
     sign = np.sign(rng.uniform(-1.0, 1.0, (n_t, n)))
     out = [np.full((n_t, n), np.nan) for _ in range(2)]
-    kernels.rnea_batch_into(table, chain.gravity, q, qd, qdd, sign, friction, out[0], kernels.rnea_workspace(n), n_t)
+    kernels.rnea_batch_into(table, chain.gravity, q, qd, qdd, sign, friction, out[0], kernels.rnea_workspace(n), n_t,
+                            trig)
     kernels.rnea_batch_into.py_func(table, chain.gravity, q, qd, qdd, sign, friction, out[1],
-                                    kernels.rnea_workspace(n), n_t)
+                                    kernels.rnea_workspace(n), n_t, trig)
     assert np.array_equal(out[0], out[1])
     m = points.shape[0]
     fk = [np.full((n_t, m, 3), np.nan) for _ in range(4)]
-    kernels.point_kinematics_batch(table, points, q, qd, fk[0], fk[1])
-    kernels.point_kinematics_batch.py_func(table, points, q, qd, fk[2], fk[3])
+    kernels.point_kinematics_batch(table, points, q, qd, fk[0], fk[1], trig)
+    kernels.point_kinematics_batch.py_func(table, points, q, qd, fk[2], fk[3], trig)
     assert np.array_equal(fk[0], fk[2]) and np.array_equal(fk[1], fk[3])
 
 

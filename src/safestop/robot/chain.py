@@ -285,7 +285,7 @@ class SerialChain:
     # --- kernels ----------------------------------------------------------------------
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
              coulomb_sign: np.ndarray | None = None, friction: bool = True, *,
-             out: np.ndarray | None = None, check: bool = False) -> np.ndarray:
+             out: np.ndarray | None = None, check: bool = False, vector_trig: bool = False) -> np.ndarray:
         """Joint torques of eq. (7), tau = M qdd + C qd + g + armature qdd + friction.
 
         Parameters
@@ -303,6 +303,9 @@ class SerialChain:
             Optional output array of the shape of ``q``.
         check
             Validate and convert the inputs (off in hot loops).
+        vector_trig
+            The kernels' vectorisable sine and cosine (``robot.trig``, within 1 ulp of the C
+            library's, faster for batches) instead of the C library's.
 
         Returns
         -------
@@ -311,6 +314,7 @@ class SerialChain:
         """
         if check:
             q, qd, qdd, coulomb_sign = self._checked(q, qd, qdd, coulomb_sign)
+        trig = _k.SINCOS_VECTOR if vector_trig else _k.SINCOS_LIBRARY
         if not friction or self.friction_kind == "none":
             mode = _k.FRICTION_OFF
             coulomb_sign = qd  # unread
@@ -323,14 +327,14 @@ class SerialChain:
             n = q.shape[0]
             res = np.empty(n) if out is None else out
             _k.rnea_batch(self._table, self.gravity, q.reshape(1, n), qd.reshape(1, n),
-                          qdd.reshape(1, n), coulomb_sign.reshape(1, n), mode, res.reshape(1, n))
+                          qdd.reshape(1, n), coulomb_sign.reshape(1, n), mode, res.reshape(1, n), trig)
             return res
         res = np.empty(q.shape) if out is None else out
-        _k.rnea_batch(self._table, self.gravity, q, qd, qdd, coulomb_sign, mode, res)
+        _k.rnea_batch(self._table, self.gravity, q, qd, qdd, coulomb_sign, mode, res, trig)
         return res
 
-    def point_kinematics(self, q: np.ndarray, qd: np.ndarray, *, check: bool = False
-                         ) -> tuple[np.ndarray, np.ndarray]:
+    def point_kinematics(self, q: np.ndarray, qd: np.ndarray, *, check: bool = False,
+                         vector_trig: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """World positions and linear velocities of the point-frame origins.
 
         Parameters
@@ -339,6 +343,8 @@ class SerialChain:
             Joint positions and velocities, shape (n,) or (T, n).
         check
             Validate and convert the inputs.
+        vector_trig
+            As for :meth:`rnea`.
 
         Returns
         -------
@@ -347,18 +353,19 @@ class SerialChain:
         """
         if check:
             q, qd, _, _ = self._checked(q, qd, None, None)
+        trig = _k.SINCOS_VECTOR if vector_trig else _k.SINCOS_LIBRARY
         m = self._points.shape[0]
         if q.ndim == 1:
             n = q.shape[0]
             pos = np.empty((m, 3))
             vel = np.empty((m, 3))
             _k.point_kinematics_batch(self._table, self._points, q.reshape(1, n),
-                                      qd.reshape(1, n), pos.reshape(1, m, 3), vel.reshape(1, m, 3))
+                                      qd.reshape(1, n), pos.reshape(1, m, 3), vel.reshape(1, m, 3), trig)
             return pos, vel
         n_t = q.shape[0]
         pos = np.empty((n_t, m, 3))
         vel = np.empty((n_t, m, 3))
-        _k.point_kinematics_batch(self._table, self._points, q, qd, pos, vel)
+        _k.point_kinematics_batch(self._table, self._points, q, qd, pos, vel, trig)
         return pos, vel
 
     def _checked(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None,

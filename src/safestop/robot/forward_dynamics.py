@@ -44,6 +44,7 @@ from safestop.robot.kernels import (
     C_RQ,
     C_RU,
     FRICTION_OFF,
+    SINCOS_LIBRARY,
     rnea_batch_into,
     rnea_workspace_size,
 )
@@ -103,6 +104,8 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
 
     The same arithmetic as ``kernels._joint_rotations`` for one state: for a coordinate
     axis only the two other columns of the placement mix, a general axis takes Rodrigues.
+    The sine and cosine are the C library's: the plant is the simulated world, one state per
+    call, where the batched kernels' vectorisable ``trig.sincos`` (within 1 ulp) gains nothing.
     """
     kind = int(table[i, C_KIND])
     c = math.cos(qi)
@@ -462,7 +465,7 @@ def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     for i in range(n):
         acc[i] = qdd_ref[i] + kp * (q_ref[i] - q[i]) + kd * (qd_ref[i] - qd[i])
     rnea_batch_into(table, gravity, q.reshape(1, n), qd.reshape(1, n), acc.reshape(1, n), acc.reshape(1, n),
-                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rnea_workspace_size(n)], ONE)
+                    FRICTION_OFF, tau_out.reshape(1, n), work[n:n + rnea_workspace_size(n)], ONE, SINCOS_LIBRARY)
     n_sat = 0
     for i in range(n):
         sv = qd[i]

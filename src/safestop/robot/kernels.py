@@ -22,6 +22,7 @@ import numpy as np
 # Imported first for its side effect: it clears Numba's cache of the package when a compiled
 # module's source changed (numba_support.refresh_kernel_cache).
 import safestop.numba_support  # noqa: F401
+from safestop.robot.trig import REDUCTION_LIMIT, sincos
 
 try:
     from numba import njit as _njit
@@ -33,7 +34,8 @@ except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
 
 __all__ = [
     "AXIS_GENERAL", "AXIS_X", "AXIS_Y", "AXIS_Z", "FRICTION_GIVEN_SIGN", "FRICTION_OFF",
-    "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "point_kinematics_batch", "rnea_batch",
+    "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "SINCOS_LIBRARY", "SINCOS_VECTOR", "point_kinematics_batch",
+    "rnea_batch",
     "rnea_batch_into", "rnea_workspace", "rnea_workspace_size", "warmup",
 ]
 
@@ -61,6 +63,14 @@ AXIS_X, AXIS_Y, AXIS_Z, AXIS_GENERAL = 0, 1, 2, 3
 #: for each value (seconds of first-run compilation each); an ``int64`` shares one.
 FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), np.int64(2)
 
+#: ``trig`` argument of the kernels: the C library's sine and cosine (``math.sin`` /
+#: ``math.cos``), or :func:`trig.sincos`, which a loop over the states vectorises (within 1 ulp of
+#: the C library's; 1.2x faster RNEA for a batch of 10, 2x faster point kinematics for 41). The
+#: package itself uses the C library's everywhere: with the vectorised one in approach (2)'s
+#: search, rounding differences that the plant's friction band makes grow changed rows of the
+#: fault campaign's table (docs/performance.md, "The sine and cosine, vectorised").
+SINCOS_LIBRARY, SINCOS_VECTOR = np.bool_(False), np.bool_(True)
+
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)
 # stored as a float, columns 1:4 the frame origin in that joint's frame.
 
@@ -81,6 +91,7 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), 
 #: the swept distance's instants), on AVX2 (a one-off measurement on the project's VM).
 _CHUNK = 12
 _U0 = np.uint64(0)
+ONE_U = np.uint64(1)
 _STRIDE = np.uint64(_CHUNK)
 
 
@@ -123,7 +134,7 @@ def _jit(fn=None, **options):
 @_jit
 def rnea_workspace_size(n: int) -> int:
     """The length of the work array of :func:`rnea_batch_into` for ``n`` joints, any batch."""
-    return (n + 2) * 33 * _CHUNK
+    return (n + 2) * 33 * _CHUNK + _trig_size(n)
 
 
 @_jit
@@ -136,15 +147,68 @@ def rnea_workspace(n: int) -> np.ndarray:
     return np.empty(rnea_workspace_size(n))
 
 
-@_jit(inline="always")
-def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
-                     work: np.ndarray, o: np.uint64) -> None:
-    """Write R_placement Rot(axis_i, q[t0 + t, i]) of joint ``i`` into rows ``o`` .. ``o + 8``.
+#: Lanes of the widest vectors (AVX-512: 8 doubles); :func:`_chunk_sincos` pads to a multiple.
+_LANES = 8
 
-    Row-major 3x3, one row of ``work`` per entry, one column per state t < nb of the chunk.
+
+@_jit
+def _trig_size(n: int) -> int:
+    """Length of the sines-and-cosines part of a work array for ``n`` joints (two regions)."""
+    return 2 * (n * _CHUNK + _LANES)
+
+
+@_jit(inline="always")
+def _chunk_sincos(q: np.ndarray, t0: int, nb: int, work: np.ndarray, o_s: np.uint64, o_c: np.uint64,
+                  vector: bool) -> None:
+    """sin and cos of every joint angle q[t0 + t, i] of a chunk, at o_s + i nb + t and o_c + i nb + t.
+
+    Without ``vector``, the C library's for every angle. With it, :func:`trig.sincos` in one flat
+    loop over the chunk's nb n angles, padded to whole vectors, which LLVM vectorises (a loop per
+    joint over only nb states left most of them in the scalar remainder), then, rarely, the C
+    library for the angles the vectorised reduction does not take.
+    """
+    n = q.shape[1]
+    m = np.uint64(nb * n)
+    k = _U0
+    for i in range(n):
+        for t in range(nb):
+            work[o_s + k] = q[t0 + t, i]
+            k += ONE_U
+    if not vector:
+        for k in range(_U0, m):
+            x = work[o_s + k]
+            work[o_s + k] = math.sin(x)
+            work[o_c + k] = math.cos(x)
+        return
+    m_pad = (m + np.uint64(_LANES - 1)) // np.uint64(_LANES) * np.uint64(_LANES)
+    for k in range(m, m_pad):
+        work[o_s + k] = 0.0
+    for k in range(_U0, m_pad):
+        s, c = sincos(work[o_s + k])
+        work[o_s + k] = s
+        work[o_c + k] = c
+    k = _U0
+    for i in range(n):
+        for t in range(nb):
+            qi = q[t0 + t, i]
+            if not abs(qi) <= REDUCTION_LIMIT:  # also NaN and infinities
+                work[o_s + k] = math.sin(qi)
+                work[o_c + k] = math.cos(qi)
+            k += ONE_U
+
+
+@_jit(inline="always")
+def _joint_rotations(table: np.ndarray, i: int, nb: int, work: np.ndarray, o: np.uint64,
+                     o_s: np.uint64, o_c: np.uint64) -> None:
+    """Write R_placement Rot(axis_i, q_i) of joint ``i`` into rows ``o`` .. ``o + 8``.
+
+    Row-major 3x3, one row of ``work`` per entry, one column per state t < nb of the chunk;
+    sin q_i and cos q_i of state t at o_s + i nb + t and o_c + i nb + t (:func:`_chunk_sincos`).
     For a coordinate axis k only the two other columns of the placement mix (12
     multiplications); a general axis takes the Rodrigues form.
     """
+    ui = np.uint64(i)
+    unb = np.uint64(nb)
     kind = int(table[i, C_KIND])
     if kind != AXIS_GENERAL:
         k0 = kind
@@ -163,10 +227,9 @@ def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
         s1 = np.uint64(k1) * _STRIDE
         s2 = np.uint64(k2) * _STRIDE
         for t in range(nb):
-            qi = q[t0 + t, i]
-            c = math.cos(qi)
-            s = math.sin(qi)
             ot = o + np.uint64(t)
+            c = work[o_c + ui * unb + np.uint64(t)]
+            s = work[o_s + ui * unb + np.uint64(t)]
             work[ot + s0] = a0
             work[ot + _R3 + s0] = a1
             work[ot + _R6 + s0] = a2
@@ -178,10 +241,9 @@ def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
             work[ot + _R6 + s2] = c * d2 - s * b2
     else:
         for t in range(nb):
-            qi = q[t0 + t, i]
-            c = math.cos(qi)
-            s = math.sin(qi)
             ot = o + np.uint64(t)
+            c = work[o_c + ui * unb + np.uint64(t)]
+            s = work[o_s + ui * unb + np.uint64(t)]
             for k in range(9):
                 work[ot + np.uint64(k) * _STRIDE] = (c * table[i, C_RP + k] + s * table[i, C_RQ + k]
                                                      + table[i, C_RU + k])
@@ -189,7 +251,8 @@ def _joint_rotations(table: np.ndarray, i: int, q: np.ndarray, t0: int, nb: int,
 
 @_jit
 def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
-               qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray) -> None:
+               qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
+               trig: bool) -> None:
     """Joint torques of eq. (7) for a batch of states, written into ``out``.
 
     Recursive Newton-Euler in the joint (link) frames (Luh, Walker and Paul), with gravity
@@ -210,15 +273,17 @@ def rnea_batch(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.nda
         FRICTION_OFF, FRICTION_GIVEN_SIGN, or FRICTION_SIGN_QD (use sign(qd), 0 at rest).
     out
         (T, n) output torques.
+    trig
+        SINCOS_LIBRARY or SINCOS_VECTOR: which sine and cosine.
     """
     rnea_batch_into(table, gravity, q, qd, qdd, coulomb_sign, friction, out,
-                    rnea_workspace(table.shape[0]), q.shape[0])
+                    rnea_workspace(table.shape[0]), q.shape[0], trig)
 
 
 @_jit(_nrt=False)
 def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray, coulomb_sign: np.ndarray, friction: int, out: np.ndarray,
-                    work: np.ndarray, n_t: int) -> None:
+                    work: np.ndarray, n_t: int, trig: bool) -> None:
     """:func:`rnea_batch` for the first ``n_t`` rows, with the caller's work array.
 
     For callers in a compiled loop that must not allocate on every call: ``work`` comes from
@@ -234,6 +299,9 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     g2 = -gravity[2]
     # Block 0 is the universe, block i + 1 joint i, block n + 1 a tip below the last joint.
     tip = np.uint64(n + 1) * _RNEA_BLOCK
+    # After the blocks, the chunk's sines and cosines.
+    trig_s = np.uint64((n + 2) * 33 * _CHUNK)
+    trig_c = trig_s + np.uint64(n * _CHUNK + _LANES)
     for t0 in range(0, n_t, _CHUNK):
         nb = min(_CHUNK, n_t - t0)
         unb = np.uint64(nb)
@@ -255,9 +323,10 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
             work[tip + t + _T3] = 0.0
             work[tip + t + _T4] = 0.0
             work[tip + t + _T5] = 0.0
+        _chunk_sincos(q, t0, nb, work, trig_s, trig_c, trig)
         for i in range(n):
             o = np.uint64(i + 1) * _RNEA_BLOCK
-            _joint_rotations(table, i, q, t0, nb, work, o)
+            _joint_rotations(table, i, nb, work, o, trig_s, trig_c)
             for t in range(nb):
                 work[o + np.uint64(t) + _QD] = qd[t0 + t, i]
                 work[o + np.uint64(t) + _QDD] = qdd[t0 + t, i]
@@ -419,7 +488,8 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
 
 @_jit
 def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
-                           qd: np.ndarray, pos_out: np.ndarray, vel_out: np.ndarray) -> None:
+                           qd: np.ndarray, pos_out: np.ndarray, vel_out: np.ndarray,
+                           trig: bool) -> None:
     """World positions and linear velocities of point-frame origins for a batch of states.
 
     Parameters
@@ -433,12 +503,16 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
         (T, n) joint positions and velocities.
     pos_out, vel_out
         (T, m, 3) outputs, world frame.
+    trig
+        SINCOS_LIBRARY or SINCOS_VECTOR: which sine and cosine.
     """
     n_t = q.shape[0]
     n = table.shape[0]
     m = points.shape[0]
     # Block 0 is the universe (the world frame, at rest), block i + 1 joint i.
-    work = np.empty((n + 1) * 28 * _CHUNK)
+    work = np.empty((n + 1) * 28 * _CHUNK + _trig_size(n))
+    trig_s = np.uint64((n + 1) * 28 * _CHUNK)
+    trig_c = trig_s + np.uint64(n * _CHUNK + _LANES)
     for t0 in range(0, n_t, _CHUNK):
         nb = min(_CHUNK, n_t - t0)
         unb = np.uint64(nb)
@@ -448,10 +522,11 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
             work[_G0 + t] = 1.0
             work[_G4 + t] = 1.0
             work[_G8 + t] = 1.0
+        _chunk_sincos(q, t0, nb, work, trig_s, trig_c, trig)
         for i in range(n):
             o = np.uint64(i + 1) * _FK_BLOCK  # this joint's block
             b = o - _FK_BLOCK  # the parent's
-            _joint_rotations(table, i, q, t0, nb, work, o)
+            _joint_rotations(table, i, nb, work, o, trig_s, trig_c)
             for t in range(nb):
                 work[o + np.uint64(t) + _KQD] = qd[t0 + t, i]
             px = table[i, C_P]
@@ -560,6 +635,7 @@ def warmup() -> None:
     table[0, C_AXIS + 2] = 1.0
     table[0, C_KIND] = AXIS_Z
     x = np.zeros((1, 1))
-    rnea_batch(table, np.zeros(3), x, x, x, x, FRICTION_OFF, np.empty((1, 1)))
-    points = np.zeros((1, 4))
-    point_kinematics_batch(table, points, x, x, np.empty((1, 1, 3)), np.empty((1, 1, 3)))
+    for trig in (SINCOS_LIBRARY, SINCOS_VECTOR):
+        rnea_batch(table, np.zeros(3), x, x, x, x, FRICTION_OFF, np.empty((1, 1)), trig)
+        points = np.zeros((1, 4))
+        point_kinematics_batch(table, points, x, x, np.empty((1, 1, 3)), np.empty((1, 1, 3)), trig)

@@ -82,7 +82,7 @@ if njit is not None:
     from safestop.paths.path_dynamics import _swept
     from safestop.paths.quintic_path import _reference
     from safestop.robot import forward_dynamics as _fd
-    from safestop.robot.kernels import point_kinematics_batch
+    from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch
     from safestop.stops import _pc_kernel, _quintic_kernel
     from safestop.stops.time_optimal import _brake
 
@@ -246,7 +246,7 @@ if njit is not None:
             s_h += fp[F_NOISE]
         for j in range(hr.shape[0]):
             off_b[j] = hr[j] + s_h
-        point_kinematics_batch(table, points, q_meas.reshape(1, nq), zero.reshape(1, nq), pos, vel)
+        point_kinematics_batch(table, points, q_meas.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY)
         margin, k, j, dist = _closest(pos[0], ssl_idx, ha, hb, r_sz, off_b, _PAR2, _FLOOR)
         out[0] = 1.0
         out[1] = ts
@@ -438,7 +438,7 @@ if njit is not None:
             row[C_TRACK] = track
             row[C_SPEED] = speed
             if not checked:
-                point_kinematics_batch(table, points, q.reshape(1, nq), zero.reshape(1, nq), pos, vel)
+                point_kinematics_batch(table, points, q.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY)
             # The true clearance, to the person (not to what the supervisor was shown).
             row[C_CLEAR] = _closest(pos[0], ssl_idx, true_a[hi], true_b[hi], r_v, true_r[hi], _PAR2, _FLOOR)[0]
             if record:

@@ -50,6 +50,7 @@ if njit is not None:
 
     from safestop.robot.kernels import (
         FRICTION_GIVEN_SIGN,
+        SINCOS_LIBRARY,
         point_kinematics_batch,
         rnea_batch_into,
         rnea_workspace,
@@ -148,7 +149,7 @@ if njit is not None:
         if early:
             jp = probe[0]
             _instant(q0, v0, a0, T, c3, c4, c5, u, jp, ZERO, bq, bqd, bqdd, bs)
-            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, ONE)
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, ONE, SINCOS_LIBRARY)
             for m in range(nq):
                 r = abs(out[0, m]) / tau_max[m]
                 if r > worst:
@@ -168,7 +169,7 @@ if njit is not None:
                     probe[1 + nb] = j
                     nb += 1
                 j += 1
-            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb)
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb, SINCOS_LIBRARY)
             for k in range(nb):
                 for m in range(nq):
                     r = abs(out[k, m]) / tau_max[m]
@@ -208,7 +209,7 @@ if njit is not None:
         n_pts = points.shape[0]
         pos = np.empty((n, n_pts, 3))
         vel = np.empty((n, n_pts, 3))
-        point_kinematics_batch(table, points, q, qd, pos, vel)
+        point_kinematics_batch(table, points, q, qd, pos, vel, SINCOS_LIBRARY)
         h = T / (n - 1)
         for k in range(idx.shape[0]):
             acc = 0.0
