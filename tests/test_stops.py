@@ -449,6 +449,7 @@ def test_the_quintic_search_gives_the_same_result_for_every_block_size(path_dyna
        st.integers(0, 19), st.sampled_from(["paper", "franka"]))
 def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_below(path_dynamics, panda, gamma,
                                                                                     gd, gdd, t_s, first, cset):
+    """Also with the start's torque ratio given (``worst0``): the same full value bit for bit."""
     from safestop.stops import _quintic_kernel as qk
 
     p = _quintic(path_dynamics, constraint_set(cset, panda), gamma, gd, gdd)
@@ -457,14 +458,19 @@ def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_b
     work = rnea_workspace(nq)
     args = (p.chain._table, p.chain.gravity, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max,
             p._u, t_s)
-    probe = np.full(qk._BLOCK + 1, first, dtype=np.int64)
-    early = qk._violation_probed(*args, True, *b, probe, work)
-    full = qk._violation_probed(*args, False, *b, probe, work)
-    assert full == float(p.violation_many(np.array([t_s]))[0])  # any evaluation order, the same max
-    assert (early > 0.0) == (full > 0.0)
-    assert early <= full
-    if full <= 0.0:
-        assert early == full
+    c = np.empty((3, nq))
+    # The first instant evaluated by the test itself, or once beforehand as a search does.
+    start = qk._start_ratio(*args[:6], p._u, t_s, *b, work, *c)
+    assert start >= 0.0
+    for worst0 in (-1.0, start):
+        probe = np.full(qk._BLOCK + 1, first, dtype=np.int64)
+        early = qk._violation_probed(*args, True, *b, probe, work, *c, worst0)
+        full = qk._violation_probed(*args, False, *b, probe, work, *c, worst0)
+        assert full == float(p.violation_many(np.array([t_s]))[0])  # any evaluation order, the same max
+        assert (early > 0.0) == (full > 0.0)
+        assert early <= full
+        if full <= 0.0:
+            assert early == full
 
 
 def test_a_quintic_stops_dense_state_is_its_joint_state_and_coulomb_sign_bit_for_bit(path_dynamics, panda):

@@ -110,9 +110,9 @@ if njit is not None:
             for j in range(n_inst):
                 _instant(q0, v0, a0, ts[b], c3, c4, c5, u, j, b * n_inst + j, q, qd, qdd, sign)
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out,
-                          probe, work):
+                          probe, work, c3, c4, c5, worst0):
         """max ratio - 1 of the quintic stop of duration T.
 
         The value is a max, so the order in which the instants are evaluated does not change
@@ -122,7 +122,12 @@ if njit is not None:
         ``probe[0]`` alone (the one that violated last: a too-short stop fails at the same few
         instants of one search), then the others in blocks of ``_BLOCK`` (one batched RNEA
         each). ``probe[0]`` is set to the instant found violating; ``probe`` holds at least
-        ``_BLOCK + 1`` integers; ``work`` is the RNEA's work array (``kernels.rnea_workspace``).
+        ``_BLOCK + 1`` integers; ``work`` is the RNEA's work array (``kernels.rnea_workspace``);
+        ``c3``, ``c4``, ``c5`` (nq,) hold the quintic's coefficients (overwritten). ``worst0`` >= 0
+        is the torque ratio of the first instant, when the caller knows it: with u[0] = 0 that
+        instant is the stop's start, (q0, v0, a0), whatever T, so a search evaluates it once
+        (:func:`_start_ratio`) instead of in every test; a negative ``worst0`` evaluates it here.
+        Compiled without reference counting: it allocates nothing.
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
@@ -131,9 +136,6 @@ if njit is not None:
             # is not finite would pass as feasible: it fails every test instead.
             if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
                 return math.inf
-        c3 = np.empty(nq)
-        c4 = np.empty(nq)
-        c5 = np.empty(nq)
         _coefficients(v0, a0, T, c3, c4, c5)
         worst = -1.0
         for j in range(n_inst):
@@ -145,6 +147,13 @@ if njit is not None:
                     worst = r
         if early and worst > 1.0:
             return worst - 1.0
+        first = ZERO
+        if worst0 >= 0.0:
+            first = ONE  # the start, evaluated by the caller
+            if worst0 > worst:
+                worst = worst0
+            if early and worst > 1.0:
+                return worst - 1.0
         skip = -1
         if early:
             jp = probe[0]
@@ -160,7 +169,7 @@ if njit is not None:
         block = bq.shape[0]
         # int64 from the start: with literal 0s Numba's type inference first compiles a copy of
         # ``_instant`` for the literals, then the int64 one.
-        j = ZERO
+        j = first
         while j < n_inst:
             nb = ZERO
             while nb < block and j < n_inst:
@@ -181,14 +190,39 @@ if njit is not None:
                 return worst - 1.0
         return worst - 1.0
 
+    @njit(cache=True, _nrt=False)
+    def _start_ratio(table, gravity, q0, v0, a0, tau_max, u, T, bq, bqd, bqdd, bs, out, work, c3, c4, c5):
+        """The torque ratio max |tau_m| / tau_max_m of the first instant when it is the start (u[0] = 0),
+        else -1. Its state is that of :func:`_instant` for any T, bit for bit (tau = 0)."""
+        nq = q0.shape[0]
+        if u.shape[0] < 2 or u[0] != 0.0:
+            return -1.0
+        for m in range(nq):
+            if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
+                return -1.0  # the test rejects the state before any instant
+        _coefficients(v0, a0, T, c3, c4, c5)
+        for m in range(nq):
+            if not (math.isfinite(c3[m]) and math.isfinite(c4[m]) and math.isfinite(c5[m])):
+                return -1.0  # 0 * inf: leave the instant to each test
+        _instant(q0, v0, a0, T, c3, c4, c5, u, ZERO, ZERO, bq, bqd, bqdd, bs)
+        rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, ONE, SINCOS_LIBRARY)
+        worst = -1.0
+        for m in range(nq):
+            r = abs(out[0, m]) / tau_max[m]
+            if r > worst:
+                worst = r
+        # A NaN ratio is skipped by the max in every test too; -1 would mean "not known".
+        return max(worst, 0.0)
+
     @njit(cache=True)
     def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out):
         """:func:`_violation_probed` probing the first instant after the start."""
         probe = np.empty(bq.shape[0] + 1, dtype=np.int64)
         probe[0] = min(1, u.shape[0] - 1)
         work = rnea_workspace(q0.shape[0])
+        c = np.empty((3, q0.shape[0]))
         return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs,
-                                 out, probe, work)
+                                 out, probe, work, c[0], c[1], c[2], -1.0)
 
     @njit(cache=True)
     def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out, capsule=False):
@@ -201,9 +235,13 @@ if njit is not None:
         c4 = np.empty(nq)
         c5 = np.empty(nq)
         _coefficients(v0, a0, T, c3, c4, c5)
-        for m in range(nq):
-            for j in range(n):
-                tau = T * j / (n - 1)
+        # Each instant's tau once, not once per joint (a division each: a fifth of this loop).
+        taus = np.empty(n)
+        for j in range(n):
+            taus[j] = T * j / (n - 1)
+        for j in range(n):
+            tau = taus[j]
+            for m in range(nq):
                 q[j, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
                 qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
         n_pts = points.shape[0]
@@ -258,11 +296,14 @@ if njit is not None:
         probe = np.empty(block + 1, dtype=np.int64)
         probe[0] = min(1, u.shape[0] - 1)
         work = rnea_workspace(nq)
+        coef = np.empty((3, nq))
+        c3, c4, c5 = coef[0], coef[1], coef[2]
+        w0 = _start_ratio(table, gravity, q0, v0, a0, tau_max, u, grid[0], bq, bqd, bqdd, bs, out, work, c3, c4, c5)
         evals = 0
         for idx in range(grid.shape[0]):
             evals += 1
             v = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], _EARLY,
-                                  bq, bqd, bqdd, bs, out, probe, work)
+                                  bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
             if v <= 0.0:
                 # A feasible test ran to the end, so v is the exact violation at grid[idx].
                 if idx == 0:
@@ -287,7 +328,7 @@ if njit is not None:
                     first_below_infeasible = False
                     while a > lo:
                         va = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, _EARLY,
-                                               bq, bqd, bqdd, bs, out, probe, work)
+                                               bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
                         evals += 1
                         if va > 0.0:
                             lo, lo_exact, scale = a, False, 1.0
@@ -302,7 +343,7 @@ if njit is not None:
                         b = hint + d
                         while b < hi:
                             vb = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, _EARLY,
-                                                   bq, bqd, bqdd, bs, out, probe, work)
+                                                   bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
                             evals += 1
                             if vb <= 0.0:
                                 hi, vhi, v_hi = b, vb, vb
@@ -315,7 +356,7 @@ if njit is not None:
                     w = hi - lo
                     if w > 4 * tol and not lo_exact:
                         vlo = scale * _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo,
-                                                        _FULL, bq, bqd, bqdd, bs, out, probe, work)
+                                                        _FULL, bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
                         lo_exact = True
                         evals += 1
                     if w > 4 * tol and vhi != vlo:
@@ -325,7 +366,7 @@ if njit is not None:
                         t = 0.5 * (lo + hi)
                     evals += 1
                     vt = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, _EARLY,
-                                           bq, bqd, bqdd, bs, out, probe, work)
+                                           bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
                     if vt <= 0.0:
                         hi = t
                         vhi = vt
