@@ -69,7 +69,7 @@ def _child(build: str, baseline: str, batches: list[int], reps: int, out_dir: Pa
     rnea, fk = k.rnea_batch_into, k.point_kinematics_batch
 
     params = inspect.signature(rnea.py_func).parameters
-    if "trig" in params:  # since the vectorised sine and cosine: time them (the search's choice)
+    if "trig" in params:  # since robot.trig: time the vectorised sine and cosine (the C library's are the old numbers)
         trig = k.SINCOS_VECTOR
 
         @numba.njit
