@@ -71,9 +71,31 @@ def test_rnea_hands_the_angles_it_cannot_reduce_to_the_c_library(panda, big, joi
     qd = rng.uniform(-1.0, 1.0, (n_t, 7))
     qdd = rng.uniform(-1.0, 1.0, (n_t, 7))
     q[rng.integers(0, n_t, len(big)), joint] = big
-    out = chain.rnea(q, qd, qdd, friction=False)
+    out = chain.rnea(q, qd, qdd, friction=False, vector_trig=True)
     data = panda.pin_model.createData()
     ref = np.array([pin.rnea(panda.pin_model, data, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
     finite = np.all(np.isfinite(ref), axis=1)
     np.testing.assert_allclose(out[finite], ref[finite], rtol=1e-10, atol=1e-9)
     assert not np.any(np.all(np.isfinite(out[~finite]), axis=1))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_kernels_with_the_vectorised_sine_agree_with_pinocchio(panda, seed):
+    """RNEA and point kinematics with ``vector_trig=True``, over batches that end inside a chunk,
+    against Pinocchio (whose rotations use the C library's sine and cosine) to rounding."""
+    chain = SerialChain.from_robot(panda)
+    rng = np.random.default_rng(seed)
+    lim = panda.limits
+    n_t = 301
+    q = rng.uniform(lim.q_min, lim.q_max, (n_t, panda.nq))
+    qd = rng.uniform(-lim.qd_max, lim.qd_max, (n_t, panda.nq))
+    qdd = rng.uniform(-lim.qdd_max, lim.qdd_max, (n_t, panda.nq))
+    model = panda.pin_model
+    data = model.createData()
+    ref = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
+    np.testing.assert_allclose(chain.rnea(q, qd, qdd, friction=False, vector_trig=True), ref, rtol=1e-10, atol=1e-9)
+    pos, vel = chain.point_kinematics(q, qd, vector_trig=True)
+    pos_lib, vel_lib = chain.point_kinematics(q, qd)
+    np.testing.assert_allclose(pos, pos_lib, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(vel, vel_lib, rtol=0, atol=1e-13)
+    assert not np.array_equal(pos, pos_lib)  # the two sines really differ somewhere
