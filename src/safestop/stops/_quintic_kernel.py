@@ -138,9 +138,13 @@ if njit is not None:
                 return math.inf
         _coefficients(v0, a0, T, c3, c4, c5)
         worst = -1.0
-        for j in range(n_inst):
-            tau = u[j] * T
-            for m in range(nq):
+        for m in range(nq):
+            if qdd_max[m] == math.inf:
+                # |qdd| / inf is 0 (or NaN, which the max skips): the torque ratios, all >= 0,
+                # decide, so a set without acceleration limits (``paper``) skips the loop.
+                continue
+            for j in range(n_inst):
+                tau = u[j] * T
                 acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
                 r = abs(acc) / qdd_max[m]
                 if r > worst:
