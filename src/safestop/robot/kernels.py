@@ -34,9 +34,9 @@ except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
 
 __all__ = [
     "AXIS_GENERAL", "AXIS_X", "AXIS_Y", "AXIS_Z", "FRICTION_GIVEN_SIGN", "FRICTION_OFF",
-    "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "SINCOS_LIBRARY", "SINCOS_VECTOR", "point_kinematics_batch",
-    "rnea_batch",
-    "rnea_batch_into", "rnea_workspace", "rnea_workspace_size", "warmup",
+    "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "SINCOS_LIBRARY", "SINCOS_VECTOR",
+    "point_kinematics_batch", "rnea_batch", "rnea_batch_into", "rnea_workspace", "rnea_workspace_size",
+    "warmup",
 ]
 
 # --- joint table columns (one row per joint) -----------------------------------------
@@ -91,7 +91,7 @@ SINCOS_LIBRARY, SINCOS_VECTOR = np.bool_(False), np.bool_(True)
 #: the swept distance's instants), on AVX2 (a one-off measurement on the project's VM).
 _CHUNK = 12
 _U0 = np.uint64(0)
-ONE_U = np.uint64(1)
+_U1 = np.uint64(1)
 _STRIDE = np.uint64(_CHUNK)
 
 
@@ -158,6 +158,13 @@ def _trig_size(n: int) -> int:
 
 
 @_jit(inline="always")
+def _trig_rows(base: int, n: int) -> tuple:
+    """Offsets of the sines and the cosines in a work array whose trig part starts at ``base``."""
+    o_s = np.uint64(base)
+    return o_s, o_s + np.uint64(n * _CHUNK + _LANES)
+
+
+@_jit(inline="always")
 def _chunk_sincos(q: np.ndarray, t0: int, nb: int, work: np.ndarray, o_s: np.uint64, o_c: np.uint64,
                   vector: bool) -> None:
     """sin and cos of every joint angle q[t0 + t, i] of a chunk, at o_s + i nb + t and o_c + i nb + t.
@@ -170,16 +177,18 @@ def _chunk_sincos(q: np.ndarray, t0: int, nb: int, work: np.ndarray, o_s: np.uin
     n = q.shape[1]
     m = np.uint64(nb * n)
     k = _U0
+    if not vector:
+        for i in range(n):
+            for t in range(nb):
+                x = q[t0 + t, i]
+                work[o_s + k] = math.sin(x)
+                work[o_c + k] = math.cos(x)
+                k += _U1
+        return
     for i in range(n):
         for t in range(nb):
             work[o_s + k] = q[t0 + t, i]
-            k += ONE_U
-    if not vector:
-        for k in range(_U0, m):
-            x = work[o_s + k]
-            work[o_s + k] = math.sin(x)
-            work[o_c + k] = math.cos(x)
-        return
+            k += _U1
     m_pad = (m + np.uint64(_LANES - 1)) // np.uint64(_LANES) * np.uint64(_LANES)
     for k in range(m, m_pad):
         work[o_s + k] = 0.0
@@ -194,7 +203,7 @@ def _chunk_sincos(q: np.ndarray, t0: int, nb: int, work: np.ndarray, o_s: np.uin
             if not abs(qi) <= REDUCTION_LIMIT:  # also NaN and infinities
                 work[o_s + k] = math.sin(qi)
                 work[o_c + k] = math.cos(qi)
-            k += ONE_U
+            k += _U1
 
 
 @_jit(inline="always")
@@ -300,8 +309,7 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     # Block 0 is the universe, block i + 1 joint i, block n + 1 a tip below the last joint.
     tip = np.uint64(n + 1) * _RNEA_BLOCK
     # After the blocks, the chunk's sines and cosines.
-    trig_s = np.uint64((n + 2) * 33 * _CHUNK)
-    trig_c = trig_s + np.uint64(n * _CHUNK + _LANES)
+    trig_s, trig_c = _trig_rows((n + 2) * 33 * _CHUNK, n)
     for t0 in range(0, n_t, _CHUNK):
         nb = min(_CHUNK, n_t - t0)
         unb = np.uint64(nb)
@@ -511,8 +519,7 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
     m = points.shape[0]
     # Block 0 is the universe (the world frame, at rest), block i + 1 joint i.
     work = np.empty((n + 1) * 28 * _CHUNK + _trig_size(n))
-    trig_s = np.uint64((n + 1) * 28 * _CHUNK)
-    trig_c = trig_s + np.uint64(n * _CHUNK + _LANES)
+    trig_s, trig_c = _trig_rows((n + 1) * 28 * _CHUNK, n)
     for t0 in range(0, n_t, _CHUNK):
         nb = min(_CHUNK, n_t - t0)
         unb = np.uint64(nb)
@@ -635,7 +642,7 @@ def warmup() -> None:
     table[0, C_AXIS + 2] = 1.0
     table[0, C_KIND] = AXIS_Z
     x = np.zeros((1, 1))
-    for trig in (SINCOS_LIBRARY, SINCOS_VECTOR):
-        rnea_batch(table, np.zeros(3), x, x, x, x, FRICTION_OFF, np.empty((1, 1)), trig)
-        points = np.zeros((1, 4))
-        point_kinematics_batch(table, points, x, x, np.empty((1, 1, 3)), np.empty((1, 1, 3)), trig)
+    # ``trig`` is a run-time flag: one call compiles both sines and cosines.
+    rnea_batch(table, np.zeros(3), x, x, x, x, FRICTION_OFF, np.empty((1, 1)), SINCOS_LIBRARY)
+    points = np.zeros((1, 4))
+    point_kinematics_batch(table, points, x, x, np.empty((1, 1, 3)), np.empty((1, 1, 3)), SINCOS_LIBRARY)

@@ -111,6 +111,14 @@ if njit is not None:
                 _instant(q0, v0, a0, ts[b], c3, c4, c5, u, j, b * n_inst + j, q, qd, qdd, sign)
 
     @njit(cache=True, _nrt=False)
+    def _finite_state(q0, v0, a0):
+        """Whether every entry of the stop's start (q0, v0, a0) is finite."""
+        for m in range(q0.shape[0]):
+            if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
+                return False
+        return True
+
+    @njit(cache=True, _nrt=False)
     def _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out,
                           probe, work, c3, c4, c5, worst0):
         """max ratio - 1 of the quintic stop of duration T.
@@ -131,11 +139,10 @@ if njit is not None:
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
-        for m in range(nq):
-            # The max below skips NaN ratios (a comparison with NaN is false), so a state that
-            # is not finite would pass as feasible: it fails every test instead.
-            if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
-                return math.inf
+        # The max below skips NaN ratios (a comparison with NaN is false), so a state that is
+        # not finite would pass as feasible: it fails every test instead.
+        if not _finite_state(q0, v0, a0):
+            return math.inf
         _coefficients(v0, a0, T, c3, c4, c5)
         worst = -1.0
         for m in range(nq):
@@ -201,9 +208,8 @@ if njit is not None:
         nq = q0.shape[0]
         if u.shape[0] < 2 or u[0] != 0.0:
             return -1.0
-        for m in range(nq):
-            if not (math.isfinite(q0[m]) and math.isfinite(v0[m]) and math.isfinite(a0[m])):
-                return -1.0  # the test rejects the state before any instant
+        if not _finite_state(q0, v0, a0):
+            return -1.0  # the test rejects the state before any instant
         _coefficients(v0, a0, T, c3, c4, c5)
         for m in range(nq):
             if not (math.isfinite(c3[m]) and math.isfinite(c4[m]) and math.isfinite(c5[m])):
