@@ -105,7 +105,7 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
     The same arithmetic as ``kernels._joint_rotations`` for one state: for a coordinate
     axis only the two other columns of the placement mix, a general axis takes Rodrigues.
     The sine and cosine are the C library's: the plant is the simulated world, one state per
-    call, where the batched kernels' vectorisable ``trig.sincos`` (within 1 ulp) gains nothing.
+    call, where the batched kernels' vectorisable ``trig.sincos`` (within 1 ulp) gains little.
     """
     kind = int(table[i, C_KIND])
     c = math.cos(qi)

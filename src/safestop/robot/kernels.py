@@ -65,7 +65,7 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), 
 
 #: ``trig`` argument of the kernels: the C library's sine and cosine (``math.sin`` /
 #: ``math.cos``), or :func:`trig.sincos`, which a loop over the states vectorises (within 1 ulp of
-#: the C library's; 1.2x faster RNEA for a batch of 10, 2x faster point kinematics for 41). The
+#: the C library's; 1.7x faster RNEA and 1.8x faster point kinematics for a batch of 10). The
 #: package itself uses the C library's everywhere: with the vectorised one in approach (2)'s
 #: search, rounding differences that the plant's friction band makes grow changed rows of the
 #: fault campaign's table (docs/performance.md, "The sine and cosine, vectorised").
