@@ -67,7 +67,7 @@ if njit is not None:
                                               B0[j, 0], B0[j, 1], B0[j, 2], B1[j, 0], B1[j, 1], B1[j, 2],
                                               par2, floor)
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _closest(P, idx, B0, B1, off_a, off_b, par2, floor):
         best = np.inf
         bk = 0

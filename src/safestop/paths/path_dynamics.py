@@ -166,8 +166,14 @@ if _njit is not None:
     @_njit(cache=True)
     def _swept(W, h, g0, g1):  # noqa: F811
         """|W(g1) - W(g0)| with W interpolated linearly, as ``PathDynamics._w_at``."""
-        n = W.shape[0]
         out = np.empty(W.shape[1])
+        _swept_into(W, h, g0, g1, out)
+        return out
+
+    @_njit(cache=True, _nrt=False)
+    def _swept_into(W, h, g0, g1, out):
+        """:func:`_swept` written into ``out`` (no allocation: the compiled cycle's check)."""
+        n = W.shape[0]
         x0 = min(max(g0, 0.0), 1.0) / h
         x1 = min(max(g1, 0.0), 1.0) / h
         i0 = min(int(x0), n - 2)
@@ -178,4 +184,3 @@ if _njit is not None:
             w0 = W[i0, k] + f0 * (W[i0 + 1, k] - W[i0, k])
             w1 = W[i1, k] + f1 * (W[i1 + 1, k] - W[i1, k])
             out[k] = abs(w1 - w0)
-        return out

@@ -123,18 +123,26 @@ if _njit is not None:
     @_njit(cache=True)
     def _reference(waypoints, delta, gamma, gd, gdd):  # noqa: F811
         """Compiled :meth:`QuinticPath.joint_reference` (same formulas as :meth:`QuinticPath.state`)."""
-        k = delta.shape[0]
         nq = delta.shape[1]
         q = np.empty(nq)
         qd = np.empty(nq)
         qdd = np.empty(nq)
+        _reference_into(waypoints, delta, gamma, gd, gdd, q, qd, qdd)
+        return q, qd, qdd
+
+    @_njit(cache=True, _nrt=False)
+    def _reference_into(waypoints, delta, gamma, gd, gdd, q, qd, qdd):
+        """:func:`_reference` written into the (nq,) arrays ``q``, ``qd``, ``qdd`` (no
+        allocation: the compiled cycle calls it every cycle)."""
+        k = delta.shape[0]
+        nq = delta.shape[1]
         if gamma <= 0.0 or gamma >= 1.0:
             j = 0 if gamma <= 0.0 else k
             for m in range(nq):
                 q[m] = waypoints[j, m]
                 qd[m] = 0.0
                 qdd[m] = 0.0
-            return q, qd, qdd
+            return
         x = gamma * k
         j = min(int(x), k - 1)
         u = x - j
@@ -147,4 +155,3 @@ if _njit is not None:
             dq = d * s1
             qd[m] = dq * gd
             qdd[m] = dq * gdd + d * s2 * (gd * gd)
-        return q, qd, qdd

@@ -57,12 +57,16 @@ _njit = optional_njit()
 NUMBA_ENABLED = _njit is not None
 
 
-def _jit(fn):
-    """``njit`` with the project's options, or the plain function without Numba."""
+def _jit(fn=None, **options):
+    """``njit`` with the project's options and ``options``, or the plain function without Numba
+    (``@_jit(_nrt=False)``: no reference counting, for a kernel that allocates nothing; see
+    :func:`safestop.robot.kernels._jit`)."""
+    if fn is None:
+        return lambda f: _jit(f, **options)
     if _njit is None:
         return fn
     # nogil: no Python objects are touched, so threaded callers can run in parallel.
-    return _njit(cache=True, fastmath=False, nogil=True)(fn)
+    return _njit(cache=True, fastmath=False, nogil=True, **options)(fn)
 
 
 # --- work array layout: LW entries per joint, then scratch -------------------------------
@@ -98,7 +102,7 @@ def aba_workspace(n: int) -> np.ndarray:
     return np.zeros(max(n * _LW + _SCRATCH, n + rnea_workspace_size(n)))
 
 
-@_jit
+@_jit(_nrt=False)
 def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) -> None:
     """Write R_placement Rot(axis_i, qi) of joint ``i`` into ``work[o:o + 9]`` (row-major).
 
@@ -125,7 +129,7 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
             work[o + k] = c * table[i, C_RP + k] + s * table[i, C_RQ + k] + table[i, C_RU + k]
 
 
-@_jit
+@_jit(_nrt=False)
 def _rotate_block(work: np.ndarray, r: int, src: int, src_stride: int, dst: int,
                   tmp: int) -> None:
     """``work[dst]`` (3x3, row-major) = R M R^T for the 3x3 block M at ``work[src]``.
@@ -147,7 +151,7 @@ def _rotate_block(work: np.ndarray, r: int, src: int, src_stride: int, dst: int,
             work[dst + 3 * a + b] = acc
 
 
-@_jit
+@_jit(_nrt=False)
 def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
         tau: np.ndarray, work: np.ndarray, qdd_out: np.ndarray) -> None:
     """Joint accelerations of the chain under joint torques ``tau``, written into ``qdd_out``.
@@ -421,7 +425,7 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
         work[b + _W_A + 5] = avz
 
 
-@_jit
+@_jit(_nrt=False)
 def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray, kp: float,
                     kd: float, tau_max: np.ndarray, inv_smoothing: float, work: np.ndarray,
@@ -482,7 +486,7 @@ def computed_torque(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
     return n_sat
 
 
-@_jit
+@_jit(_nrt=False)
 def plant_step(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                tau: np.ndarray, inv_smoothing: float, dt: float, substeps: int,
                work: np.ndarray, q_out: np.ndarray, qd_out: np.ndarray,

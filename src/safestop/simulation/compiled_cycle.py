@@ -79,8 +79,8 @@ def available() -> bool:
 
 if njit is not None:
     from safestop.geometry.distance_kernel import _FLOOR, _PAR2, _closest
-    from safestop.paths.path_dynamics import _swept
-    from safestop.paths.quintic_path import _reference
+    from safestop.paths.path_dynamics import _swept_into
+    from safestop.paths.quintic_path import _reference_into
     from safestop.robot import forward_dynamics as _fd
     from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch
     from safestop.stops import _pc_kernel, _quintic_kernel
@@ -88,15 +88,17 @@ if njit is not None:
 
     _pc_first_feasible = _pc_kernel._first_feasible
     _pc_violation = _pc_kernel._violation
-    _q_first_feasible = _quintic_kernel._first_feasible
-    _q_violation = _quintic_kernel._violation
-    _q_stopping_distance = _quintic_kernel._stopping_distance
+    _q_first_feasible_in = _quintic_kernel._first_feasible_in
+    _q_violation_probed = _quintic_kernel._violation_probed
+    _q_stopping_distance_in = _quintic_kernel._stopping_distance_in
+    _q_search_workspace = _quintic_kernel.search_workspace
+    _q_distance_workspace = _quintic_kernel.distance_workspace
     _Q_BLOCK = _quintic_kernel._BLOCK
-    _horner = _quintic_kernel.horner
+    _horner_into = _quintic_kernel.horner_into
     _computed_torque = _fd.computed_torque
     _plant_step = _fd.plant_step
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _copy(dst, src):
         """``dst[:] = src`` for 1-d arrays of one length, as an element loop: Numba's slice
         assignment carries a shape-mismatch error whose string formatting costs 4 s of first-run
@@ -136,9 +138,10 @@ if njit is not None:
             return g, 0.0, ((gdd0 + 2.0 * k * tau) if t == t_start + ts else 0.0)
         return g, gd0 + tau * (gdd0 + tau * k), gdd0 + 2.0 * k * tau
 
-    @njit(cache=True)
-    def cubic_stopping_distance(W, h, t_start, g0, gd0, gdd0, ts):
-        """:meth:`PathConsistentStop.stopping_distance`."""
+    @njit(cache=True, _nrt=False)
+    def cubic_stopping_distance(W, h, t_start, g0, gd0, gdd0, ts, out, tmp):
+        """:meth:`PathConsistentStop.stopping_distance`, written into ``out`` (``tmp``: work of
+        the same length)."""
         k = cubic_k(gd0, gdd0, ts)
         g_end = g0 + gd0 * ts + gdd0 * ts ** 2.0 / 2 + k * ts ** 3.0 / 3
         if k != 0.0 and gd0 != 0.0:
@@ -146,8 +149,13 @@ if njit is not None:
             if 0.0 < other < ts:
                 tau = min(max((t_start + other) - t_start, 0.0), ts)
                 g_rev = g0 + tau * (gd0 + tau * (gdd0 / 2 + tau * k / 3))
-                return _swept(W, h, g0, g_rev) + _swept(W, h, g_rev, g_end)
-        return _swept(W, h, g0, g_end)
+                # The two legs of a reversing stop, added as NumPy adds the two arrays.
+                _swept_into(W, h, g0, g_rev, out)
+                _swept_into(W, h, g_rev, g_end, tmp)
+                for i in range(out.shape[0]):
+                    out[i] = out[i] + tmp[i]
+                return
+        _swept_into(W, h, g0, g_end, out)
 
     @njit(cache=True)
     def optimal_stop_time(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, buf):
@@ -166,7 +174,8 @@ if njit is not None:
     @njit(cache=True)
     def check(ip, fp, st, t, kind, t0, g0law, rate, blend, q_meas, ha, hb, hr, stamp,
               waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
-              table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, buf, qbuf, out):
+              table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, buf, out,
+              ref3, s_r, tmp, sblocks, sprobe, swork, scoef, dstates, dcoef, dtaus, dpv):
         """One safety check under a law (the arithmetic of ``Supervisor._check``).
 
         Writes r_SZ into ``r_sz`` and into ``out``: [ok, t_s, t_s of the stop, s_h, margin, k, j,
@@ -207,14 +216,17 @@ if njit is not None:
             qd0 = zero
             qdd0 = zero
         else:
-            q0, qd0, qdd0 = _reference(waypoints, delta, g, gd, gdd)
-            ts, found, _, _ = _q_first_feasible(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol, hint,
-                                                _Q_BLOCK)
+            q0, qd0, qdd0 = ref3[0], ref3[1], ref3[2]
+            _reference_into(waypoints, delta, g, gd, gdd, q0, qd0, qdd0)
+            ts, found, _, _ = _q_first_feasible_in(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol,
+                                                   hint, sblocks, sprobe, swork, scoef)
             if not found:
                 return
             if ip[I_W1_GT_W0] == 1 and t_prev > ts:
-                if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
-                                qbuf[0], qbuf[1], qbuf[2], qbuf[3], qbuf[4]) <= 0.0:
+                # The full test (no probe order), in the search's work arrays.
+                if _q_violation_probed(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
+                                       sblocks[0], sblocks[1], sblocks[2], sblocks[3], sblocks[4], sprobe, swork,
+                                       scoef[0], scoef[1], scoef[2], -1.0) <= 0.0:
                     ts = t_prev
         if not 0.0 <= ts <= fp[F_TMAX] * (1 + 1e-9):
             return
@@ -231,11 +243,11 @@ if njit is not None:
         if not ts_stop > 0.0:
             return
         if approach == APPROACH_PC:
-            _copy(s_s, cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop))
+            cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop, s_s, tmp)
         else:
-            _q_stopping_distance(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
-                                 ip[I_CAPSULE] == 1)
-        s_r = _swept(W, h, gnow, g)
+            _q_stopping_distance_in(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
+                                    ip[I_CAPSULE] == 1, dstates, dcoef, dtaus, dpv)
+        _swept_into(W, h, gnow, g, s_r)
         xi = fp[F_XI]
         for i in range(r_sz.shape[0]):
             r_sz[i] = r_v[i] + s_r[i] + s_s[i] + xi
@@ -264,13 +276,17 @@ if njit is not None:
         out[13] = age
 
     @njit(cache=True)
-    def check_work(nq, n_pts, n_ssl, m_h):
-        """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``out``), for ``nq``
-        joints, ``n_pts`` points, ``n_ssl`` robot SSLs and ``m_h`` human SSLs."""
-        qbuf = np.empty((5, _Q_BLOCK, nq))  # the quintic kernel's blocks of instants
+    def check_work(nq, n_pts, n_ssl, m_h, n_dist):
+        """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``dpv``), for ``nq``
+        joints, ``n_pts`` points, ``n_ssl`` robot SSLs, ``m_h`` human SSLs and ``n_dist``
+        instants of the quintic stop's swept distance: allocated once per call of
+        :func:`run_cycles`, so that a check allocates nothing."""
+        sblocks, sprobe, swork, scoef = _q_search_workspace(nq, _Q_BLOCK)
+        dstates, dcoef, dtaus, dpv = _q_distance_workspace(n_dist, nq, n_pts)
         return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
-                np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)), qbuf,
-                np.empty(14))
+                np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)),
+                np.empty(14), np.empty((3, nq)), np.empty(n_ssl), np.empty(n_ssl),
+                sblocks, sprobe, swork, scoef, dstates, dcoef, dtaus, dpv)
 
     @njit(cache=True)
     def run_cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
@@ -293,7 +309,8 @@ if njit is not None:
         n_pts = points.shape[0]
         dt = fp[F_DT]
         eps = fp[F_EPS]
-        pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out = check_work(nq, n_pts, n_ssl, hum_r.shape[1])
+        (pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
+         dstates, dcoef, dtaus, dpv) = check_work(nq, n_pts, n_ssl, hum_r.shape[1], ip[I_N_DISTANCE])
         tau = np.empty(nq)
         sat = np.zeros(nq, dtype=np.bool_)
         q_new = np.empty(nq)
@@ -349,7 +366,8 @@ if njit is not None:
                 # resume law's kind, would make it compile a second, literal-typed copy).
                 check(ip, fp, st, t, c_kind, c_t0, c_g0, c_rate, c_blend, q, ha, hb, hr, stamp, waypoints, delta, h,
                       A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid, table, gravity, points, ssl_idx, r_v,
-                      pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, qbuf, out)
+                      pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork,
+                      scoef, dstates, dcoef, dtaus, dpv)
                 if out[0] == 0.0:
                     return k, NEEDS_PYTHON
                 if state == STOPPED:
@@ -388,15 +406,12 @@ if njit is not None:
                 if int(st[S_STOP_KIND]) == STOP_CUBIC:
                     g, gd, gdd = cubic_state(st[S_STOP_T0], st[S_STOP_G0], st[S_STOP_GD0], st[S_STOP_GDD0],
                                              st[S_STOP_TS], t)
-                    a_, b_, c_ = _reference(waypoints, delta, g, gd, gdd)
+                    _reference_into(waypoints, delta, g, gd, gdd, qref, qdref, qddref)
                     gamma = g
                 else:
                     tau_s = min(max(t - st[S_STOP_T0], 0.0), st[S_STOP_TS])
-                    a_, b_, c_ = _horner(stop_poly, tau_s)
+                    _horner_into(stop_poly, tau_s, qref, qdref, qddref)
                     gamma = math.nan
-                _copy(qref, a_)
-                _copy(qdref, b_)
-                _copy(qddref, c_)
             elif state == STOPPED:
                 for m in range(nq):
                     qref[m] = rest_q[m]
@@ -405,10 +420,7 @@ if njit is not None:
                 gamma = st[S_REST_GAMMA]
             else:
                 g, gd, gdd = law_state(kind, st[S_LAW_T0], st[S_LAW_G0], st[S_LAW_RATE], st[S_LAW_BLEND], t)
-                a_, b_, c_ = _reference(waypoints, delta, g, gd, gdd)
-                _copy(qref, a_)
-                _copy(qdref, b_)
-                _copy(qddref, c_)
+                _reference_into(waypoints, delta, g, gd, gdd, qref, qdref, qddref)
                 gamma = g
             st[S_CMD_GAMMA] = gamma
             _copy(cmd_q, qref)
@@ -715,7 +727,8 @@ class CompiledCycle:
 
         scalars = (0.0, 0, 0.0, 0.0, 0.0, 0.0)  # t, the law's kind, t0, gamma0, rate, blend
         # run_cycles' own work arrays, from the function that allocates them there.
-        work = check_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], hr.shape[-1])
+        work = check_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], hr.shape[-1],
+                          self.ip[I_N_DISTANCE])
         sig = (*(numba.typeof(x) for x in (self.ip, self.fp, self.st, *scalars, np.array(self.plant.q, dtype=float))),
                row(ha), row(hb), row(hr), numba.typeof(0.0),
                *(numba.typeof(x) for x in (*self.tables, *work)))

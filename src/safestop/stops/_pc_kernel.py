@@ -20,7 +20,7 @@ njit = optional_njit()
 
 
 if njit is not None:
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _violation(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, ts, early):
         if not (math.isfinite(g0) and math.isfinite(gd0) and math.isfinite(gdd0)):
             # A table index from NaN is undefined and the max below skips NaN ratios: a state
@@ -71,7 +71,7 @@ if njit is not None:
                 return worst - 1.0
         return worst - 1.0
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _first_feasible(g0, gd0, gdd0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst,
                         grid, tol, hint):
         evals = 0

@@ -22,31 +22,43 @@ njit = optional_njit()
 
 if njit is not None:
 
+    @njit(cache=True, inline="always")
+    def _horner_at(poly, m, tau):
+        """(q, qd, qdd) of joint ``m`` at tau: the same operations in the same order as
+        :meth:`QuinticStop._horner` on NumPy arrays, so the same values bit for bit (the tests
+        check it)."""
+        c0, c1, c2, c3, c4, c5 = poly[0, m], poly[1, m], poly[2, m], poly[3, m], poly[4, m], poly[5, m]
+        return (c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5)))),
+                c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5))),
+                2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5)))
+
     @njit(cache=True)
     def horner_many(poly, taus):  # noqa: F811
-        """:func:`horner` at every entry of ``taus`` (T,): (q, qd, qdd), each (T, nq).
-
-        The same operations in the same order as :meth:`QuinticStop._horner` on NumPy arrays,
-        so the same values bit for bit (the tests check it)."""
+        """:func:`horner` at every entry of ``taus`` (T,): (q, qd, qdd), each (T, nq)."""
         nq = poly.shape[1]
         n = taus.shape[0]
         q = np.empty((n, nq))
         qd = np.empty((n, nq))
         qdd = np.empty((n, nq))
         for k in range(n):
-            tau = taus[k]
             for m in range(nq):
-                c0, c1, c2, c3, c4, c5 = poly[0, m], poly[1, m], poly[2, m], poly[3, m], poly[4, m], poly[5, m]
-                q[k, m] = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
-                qd[k, m] = c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)))
-                qdd[k, m] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5))
+                q[k, m], qd[k, m], qdd[k, m] = _horner_at(poly, m, taus[k])
         return q, qd, qdd
+
+    @njit(cache=True, _nrt=False)
+    def horner_into(poly, tau, q, qd, qdd):
+        """:func:`horner` written into the (nq,) arrays ``q``, ``qd``, ``qdd`` (no allocation:
+        the compiled cycle's stopping command)."""
+        for m in range(poly.shape[1]):
+            q[m], qd[m], qdd[m] = _horner_at(poly, m, tau)
 
     @njit(cache=True)
     def horner(poly, tau):  # noqa: F811
         """(q, qd, qdd) at tau of the polynomials with coefficients ``poly`` (6, nq), lowest first."""
-        q, qd, qdd = horner_many(poly, np.full(1, tau))
-        return q[0], qd[0], qdd[0]
+        nq = poly.shape[1]
+        q, qd, qdd = np.empty(nq), np.empty(nq), np.empty(nq)
+        horner_into(poly, tau, q, qd, qdd)
+        return q, qd, qdd
 
     from safestop.robot.kernels import (
         FRICTION_GIVEN_SIGN,
@@ -235,18 +247,28 @@ if njit is not None:
                                  out, probe, work, c[0], c[1], c[2], -1.0)
 
     @njit(cache=True)
+    def distance_workspace(n, nq, n_pts):
+        """The work arrays of :func:`_stopping_distance_in` for ``n`` instants, ``nq`` joints
+        and ``n_pts`` points: (states (2, n, nq), coefficients (3, nq), taus (n,),
+        positions and velocities (2, n, n_pts, 3))."""
+        return np.empty((2, n, nq)), np.empty((3, nq)), np.empty(n), np.empty((2, n, n_pts, 3))
+
+    @njit(cache=True)
     def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out, capsule=False):
         """S_s of eq. (3): composite Simpson over n (odd) instants of eq. (8) along the stop (with
         ``capsule``, of the capsule bound max(|a_dot|, |b_dot|) + |omega| r_v instead)."""
+        states, coef, taus, pv = distance_workspace(n, q0.shape[0], points.shape[0])
+        _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv)
+
+    @njit(cache=True)
+    def _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv):
+        """:func:`_stopping_distance` in the work arrays of :func:`distance_workspace`."""
         nq = q0.shape[0]
-        q = np.empty((n, nq))
-        qd = np.empty((n, nq))
-        c3 = np.empty(nq)
-        c4 = np.empty(nq)
-        c5 = np.empty(nq)
+        q = states[0]
+        qd = states[1]
+        c3, c4, c5 = coef[0], coef[1], coef[2]
         _coefficients(v0, a0, T, c3, c4, c5)
         # Each instant's tau once, not once per joint (a division each: a fifth of this loop).
-        taus = np.empty(n)
         for j in range(n):
             taus[j] = T * j / (n - 1)
         for j in range(n):
@@ -254,9 +276,8 @@ if njit is not None:
             for m in range(nq):
                 q[j, m] = q0[m] + tau * (v0[m] + tau * (a0[m] / 2 + tau * (c3[m] + tau * (c4[m] + tau * c5[m]))))
                 qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
-        n_pts = points.shape[0]
-        pos = np.empty((n, n_pts, 3))
-        vel = np.empty((n, n_pts, 3))
+        pos = pv[0]
+        vel = pv[1]
         point_kinematics_batch(table, points, q, qd, pos, vel, SINCOS_LIBRARY)
         h = T / (n - 1)
         for k in range(idx.shape[0]):
@@ -296,17 +317,25 @@ if njit is not None:
             out[k] = acc * h / 3.0
 
     @njit(cache=True)
+    def search_workspace(nq, block):
+        """The work arrays of :func:`_first_feasible_in` for ``nq`` joints and blocks of
+        ``block`` instants: (blocks (5, block, nq), probe order (block + 1,), RNEA work,
+        coefficients (3, nq))."""
+        return (np.empty((5, block, nq)), np.empty(block + 1, dtype=np.int64), rnea_workspace(nq),
+                np.empty((3, nq)))
+
+    @njit(cache=True)
     def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, block):
-        nq = q0.shape[0]
-        bq = np.empty((block, nq))
-        bqd = np.empty((block, nq))
-        bqdd = np.empty((block, nq))
-        bs = np.empty((block, nq))
-        out = np.empty((block, nq))
-        probe = np.empty(block + 1, dtype=np.int64)
+        b, probe, work, coef = search_workspace(q0.shape[0], block)
+        return _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work,
+                                  coef)
+
+    @njit(cache=True)
+    def _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work, coef):
+        """:func:`_first_feasible` in the work arrays of :func:`search_workspace` (its block
+        size is theirs)."""
+        bq, bqd, bqdd, bs, out = b[0], b[1], b[2], b[3], b[4]
         probe[0] = min(1, u.shape[0] - 1)
-        work = rnea_workspace(nq)
-        coef = np.empty((3, nq))
         c3, c4, c5 = coef[0], coef[1], coef[2]
         w0 = _start_ratio(table, gravity, q0, v0, a0, tau_max, u, grid[0], bq, bqd, bqdd, bs, out, work, c3, c4, c5)
         evals = 0
