@@ -305,20 +305,43 @@ if njit is not None:
         ``k`` must run through the Python supervisor, :data:`RAN_TO_END` when ``k == k_end``.
         """
         nq = q.shape[0]
+        (pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
+         dstates, dcoef, dtaus, dpv) = check_work(nq, points.shape[0], ssl_idx.shape[0], hum_r.shape[1],
+                                                  ip[I_N_DISTANCE])
+        return _cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
+                       waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
+                       table, gravity, points, ssl_idx, r_v,
+                       stop_poly, rest_q,
+                       hum_a, hum_b, hum_r, hum_stamp, hum_ok, true_a, true_b, true_r,
+                       ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
+                       q, qd, qdd, cmd_q,
+                       cyc, rsz_rows, ratios,
+                       rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
+                       pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork,
+                       scoef, dstates, dcoef, dtaus, dpv,
+                       np.empty(nq), np.zeros(nq, dtype=np.bool_), np.empty(nq), np.empty(nq), np.empty(nq),
+                       np.empty(nq), np.empty(nq), np.empty(nq))
+
+    # Without reference counting: the loop allocates nothing (run_cycles gives it its work
+    # arrays), so the views it takes every cycle and its calls with some forty arrays cost no
+    # atomic increments and decrements (5 % of an approach-(1) cycle before).
+    @njit(cache=True, _nrt=False)
+    def _cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
+                waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
+                table, gravity, points, ssl_idx, r_v,
+                stop_poly, rest_q,
+                hum_a, hum_b, hum_r, hum_stamp, hum_ok, true_a, true_b, true_r,
+                ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
+                q, qd, qdd, cmd_q,
+                cyc, rsz_rows, ratios,
+                rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
+                pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
+                dstates, dcoef, dtaus, dpv, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
+        """The loop of :func:`run_cycles`, in its work arrays."""
+        nq = q.shape[0]
         n_ssl = ssl_idx.shape[0]
-        n_pts = points.shape[0]
         dt = fp[F_DT]
         eps = fp[F_EPS]
-        (pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
-         dstates, dcoef, dtaus, dpv) = check_work(nq, n_pts, n_ssl, hum_r.shape[1], ip[I_N_DISTANCE])
-        tau = np.empty(nq)
-        sat = np.zeros(nq, dtype=np.bool_)
-        q_new = np.empty(nq)
-        qd_new = np.empty(nq)
-        qdd_new = np.empty(nq)
-        qref = np.empty(nq)
-        qdref = np.empty(nq)
-        qddref = np.empty(nq)
         record = ip[I_RECORD] == 1
         for k in range(k0, k_end):
             t = k * dt

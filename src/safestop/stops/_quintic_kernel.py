@@ -260,7 +260,7 @@ if njit is not None:
         states, coef, taus, pv = distance_workspace(n, q0.shape[0], points.shape[0])
         _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv)
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv):
         """:func:`_stopping_distance` in the work arrays of :func:`distance_workspace`."""
         nq = q0.shape[0]
@@ -330,7 +330,7 @@ if njit is not None:
         return _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work,
                                   coef)
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work, coef):
         """:func:`_first_feasible` in the work arrays of :func:`search_workspace` (its block
         size is theirs)."""

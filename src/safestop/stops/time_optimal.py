@@ -50,7 +50,7 @@ STATUS_TEXT = {STOPPED: "stopped", INADMISSIBLE: "no admissible deceleration", T
                PATH_END: "reached the end of the path"}
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def _bounds(g, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max):
     """(L, U, J): admissible path acceleration interval at (gamma, gamma_dot), and jerk bound."""
     n_nodes = A.shape[0]
@@ -97,7 +97,7 @@ def _bounds(g, x, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max):
     return lo, hi, jmax
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, smooth, margin,
            dt_min, dv, t_max, out_s, out_x, out_a, out_j, out_dt):
     """Integrate the braking law; returns (steps, status, gamma where it failed).
