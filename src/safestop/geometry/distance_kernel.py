@@ -23,7 +23,7 @@ _FLOOR = float(np.finfo(np.float64).tiny) / PARALLEL_TOLERANCE**2
 
 if njit is not None:
 
-    @njit(cache=True)
+    @njit(cache=True, inline="always")
     def _segment_distance(a0x, a0y, a0z, a1x, a1y, a1z, b0x, b0y, b0z, b1x, b1y, b1z, par2, floor):
         d1x = a1x - a0x
         d1y = a1y - a0y

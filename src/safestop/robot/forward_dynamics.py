@@ -102,7 +102,7 @@ def aba_workspace(n: int) -> np.ndarray:
     return np.zeros(max(n * _LW + _SCRATCH, n + rnea_workspace_size(n)))
 
 
-@_jit(_nrt=False)
+@_jit(_nrt=False, inline="always")
 def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) -> None:
     """Write R_placement Rot(axis_i, qi) of joint ``i`` into ``work[o:o + 9]`` (row-major).
 
@@ -129,7 +129,7 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
             work[o + k] = c * table[i, C_RP + k] + s * table[i, C_RQ + k] + table[i, C_RU + k]
 
 
-@_jit(_nrt=False)
+@_jit(_nrt=False, inline="always")
 def _rotate_block(work: np.ndarray, r: int, src: int, src_stride: int, dst: int,
                   tmp: int) -> None:
     """``work[dst]`` (3x3, row-major) = R M R^T for the 3x3 block M at ``work[src]``.

@@ -86,7 +86,7 @@ if njit is not None:
             c4[m] = 8.0 * v0[m] / T**3 + 1.5 * a0[m] / T**2
             c5[m] = -3.0 * v0[m] / T**4 - 0.5 * a0[m] / T**3
 
-    @njit(cache=True, _nrt=False)
+    @njit(cache=True, _nrt=False, inline="always")
     def _instant(q0, v0, a0, T, c3, c4, c5, u, j, k, bq, bqd, bqdd, bs):
         """Write the state of the stop at instant ``u[j] T`` into row ``k`` of the block."""
         nq = q0.shape[0]
