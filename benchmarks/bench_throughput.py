@@ -17,8 +17,7 @@ Every measurement runs in a fresh subprocess of this interpreter with ``PYTHONPA
 (the subprocess checks that it imported that tree's ``safestop``) and ``NUMBA_CACHE_DIR`` set to
 a temporary folder of its own tree, so that each tree compiles its own kernels. The trees
 alternate (A B, then B A, ...) to spread the machine's noise over both; ``--repeats`` sets how
-many times; medians and the spread over the repeats are reported, and in cycle mode also the
-speed-up of the best (fastest) repeat of each run and tree, the steadiest figure on a noisy machine.
+many times; medians and the spread over the repeats are reported.
 
 Modes
 -----
@@ -364,16 +363,11 @@ def mode_cycle(args, trees: list[Tree]) -> None:
     print(f"{'approach':16s} {'set':6s} {'seed':>4s} {'cycles b':>8s} {'cycles c':>8s} {'base us':>8s} "
           f"{'cand us':>8s} {'speed-up':>8s} {'loop x':>7s}  same results")
     pair_ratios: list[float] = []
-    # Best of the repeats per run and tree: on a noisy machine a disturbance only ever adds
-    # time, so the minimum is the steadiest estimate of a run's cost (timeit's reasoning).
-    best_ratios: dict[tuple, float] = {}
     mismatches: list[str] = []
     for k in sorted(by[base], key=lambda k: (APPROACHES.index(k[1]), SETS.index(k[2]), k[0])):
         b, c = by[base][k], by[cand].get(k, [])
         for rb, rc in zip(sorted(b, key=lambda x: x["repeat"]), sorted(c, key=lambda x: x["repeat"])):
             pair_ratios.append(us(rb) / us(rc))
-        if c:
-            best_ratios[k] = min(us(x) for x in b) / min(us(x) for x in c)
         diffs = [m for m in COMPARED for rb in b for rc in c if not _same(rb["metrics"][m], rc["metrics"][m])]
         # Each tree must also repeat itself exactly.
         diffs += [f"{m} ({lab} not repeatable)" for lab, rs in ((base, b), (cand, c)) for m in COMPARED
@@ -404,13 +398,6 @@ def mode_cycle(args, trees: list[Tree]) -> None:
     print(f"overall: median per-run speed-up {statistics.median(pair_ratios):.2f}x "
           f"(min {min(pair_ratios):.2f}x, max {max(pair_ratios):.2f}x, {len(pair_ratios)} runs paired by repeat); "
           f"total-wall speed-up {wb / wc:.2f}x ({wb:.1f} s baseline / {wc:.1f} s candidate)")
-    if best_ratios:
-        cells = ", ".join(
-            f"{a} {cs} {statistics.median(r for k, r in best_ratios.items() if k[1] == a and k[2] == cs):.2f}x"
-            for a in APPROACHES for cs in SETS if any(k[1] == a and k[2] == cs for k in best_ratios))
-        print(f"best of {args.repeats} repeat(s) per run and tree: median per-run speed-up "
-              f"{statistics.median(best_ratios.values()):.2f}x (min {min(best_ratios.values()):.2f}x, "
-              f"max {max(best_ratios.values()):.2f}x, {len(best_ratios)} runs); per cell (median): {cells}")
     pdb = statistics.median(x["pd_wall"] for x in runs[base])
     pdc = statistics.median(x["pd_wall"] for x in runs[cand])
     print(f"per-path setup (PathDynamics, once per seed, not in us/cycle): {pdb * 1e3:.1f} ms baseline, "
