@@ -53,7 +53,6 @@ warm = signatures()
 # The loop compiles here (not loaded from the cache), so it asks its callees, the check among
 # them, for the argument types it passes them: a type the warm-up got wrong adds a signature.
 cc.run_cycles._cache = NullCache()
-cc._cycles._cache = NullCache()
 for t in tasks:
     run_task(cfg_json, t)
 print(json.dumps({"done": done, "warm": warm, "runs": signatures()}))

@@ -279,8 +279,8 @@ if njit is not None:
     def check_work(nq, n_pts, n_ssl, m_h, n_dist):
         """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``dpv``), for ``nq``
         joints, ``n_pts`` points, ``n_ssl`` robot SSLs, ``m_h`` human SSLs and ``n_dist``
-        instants of the quintic stop's swept distance: allocated once per call of
-        :func:`run_cycles`, so that a check allocates nothing."""
+        instants of the quintic stop's swept distance: allocated once per simulation (by
+        :func:`cycle_work`), so that a check allocates nothing."""
         sblocks, sprobe, swork, scoef = _q_search_workspace(nq, _Q_BLOCK)
         dstates, dcoef, dtaus, dpv = _q_distance_workspace(n_dist, nq, n_pts)
         return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
@@ -289,6 +289,17 @@ if njit is not None:
                 sblocks, sprobe, swork, scoef, dstates, dcoef, dtaus, dpv)
 
     @njit(cache=True)
+    def cycle_work(nq, n_pts, n_ssl, m_h, n_dist):
+        """The work arrays that :func:`run_cycles` takes after ``rec_rsz``: :func:`check_work`'s,
+        then the loop's own (nq,) vectors (torque, saturation flags, next state, reference)."""
+        vectors = (np.empty(nq), np.zeros(nq, dtype=np.bool_), np.empty(nq), np.empty(nq), np.empty(nq),
+                   np.empty(nq), np.empty(nq), np.empty(nq))
+        return check_work(nq, n_pts, n_ssl, m_h, n_dist) + vectors
+
+    # Without reference counting: the loop allocates nothing (its caller gives it its work
+    # arrays, once per simulation), so the views it takes every cycle and its calls with some
+    # forty arrays cost no atomic increments and decrements (5 % of an approach-(1) cycle before).
+    @njit(cache=True, _nrt=False)
     def run_cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
                    waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
                    table, gravity, points, ssl_idx, r_v,
@@ -297,47 +308,17 @@ if njit is not None:
                    ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
                    q, qd, qdd, cmd_q,
                    cyc, rsz_rows, ratios,
-                   rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz):
+                   rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
+                   pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
+                   dstates, dcoef, dtaus, dpv, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
         """Run cycles ``k0`` .. ``k_end - 1`` while none needs a decision.
 
         Returns ``(k, why)``: cycles ``k0 .. k - 1`` ran (their rows written, ``st``, ``lc``,
         ``q``, ``qd``, ``qdd`` carried forward); ``why`` is :data:`NEEDS_PYTHON` when cycle
         ``k`` must run through the Python supervisor, :data:`RAN_TO_END` when ``k == k_end``.
+        The arguments after ``rec_rsz`` are :func:`cycle_work`'s arrays (their contents between
+        calls do not matter).
         """
-        nq = q.shape[0]
-        (pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
-         dstates, dcoef, dtaus, dpv) = check_work(nq, points.shape[0], ssl_idx.shape[0], hum_r.shape[1],
-                                                  ip[I_N_DISTANCE])
-        return _cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
-                       waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
-                       table, gravity, points, ssl_idx, r_v,
-                       stop_poly, rest_q,
-                       hum_a, hum_b, hum_r, hum_stamp, hum_ok, true_a, true_b, true_r,
-                       ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
-                       q, qd, qdd, cmd_q,
-                       cyc, rsz_rows, ratios,
-                       rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
-                       pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork,
-                       scoef, dstates, dcoef, dtaus, dpv,
-                       np.empty(nq), np.zeros(nq, dtype=np.bool_), np.empty(nq), np.empty(nq), np.empty(nq),
-                       np.empty(nq), np.empty(nq), np.empty(nq))
-
-    # Without reference counting: the loop allocates nothing (run_cycles gives it its work
-    # arrays), so the views it takes every cycle and its calls with some forty arrays cost no
-    # atomic increments and decrements (5 % of an approach-(1) cycle before).
-    @njit(cache=True, _nrt=False)
-    def _cycles(k0, k_end, ip, fp, st, lc, lc_rsz,
-                waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
-                table, gravity, points, ssl_idx, r_v,
-                stop_poly, rest_q,
-                hum_a, hum_b, hum_r, hum_stamp, hum_ok, true_a, true_b, true_r,
-                ctrl_table, ctrl_gravity, plant_table, plant_gravity, drive_tau_max, work_c, work_p,
-                q, qd, qdd, cmd_q,
-                cyc, rsz_rows, ratios,
-                rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
-                pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
-                dstates, dcoef, dtaus, dpv, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
-        """The loop of :func:`run_cycles`, in its work arrays."""
         nq = q.shape[0]
         n_ssl = ssl_idx.shape[0]
         dt = fp[F_DT]
@@ -621,6 +602,7 @@ class CompiledCycle:
         self.cmd_q = np.zeros(nq)
         self._dummy_rec = np.empty((1, nq))
         self._dummy_rsz = np.empty((1, robot.n_ssl))
+        self._work = None
 
     def set_chunk(self, k0: int, a, b, r, stamp, ok, true=None, drive=None) -> None:
         """The observations (and drive limits) of cycles ``k0 ..`` when they are not a table;
@@ -723,18 +705,25 @@ class CompiledCycle:
                             self.stop_poly, self.rest_q, ha, hb, hr, hs, hok, *self.true, *self.models, self.drive,
                             self.ctrl._work, self.plant._work,
                             q, qd, qdd, self.cmd_q, self.columns, self.rsz_rows, self.ratios,
-                            rq, rqd, rqr, rqdr, rtau, rrsz)
+                            rq, rqd, rqr, rqdr, rtau, rrsz, *self._cycle_work(hr.shape[-1]))
         if k > k0:
             self._store(k)
             plant.q, plant.qd, plant.qdd = q, qd, qdd
         return int(k), why == NEEDS_PYTHON
+
+    def _cycle_work(self, m_h: int) -> tuple:
+        """:func:`cycle_work`'s arrays for ``m_h`` human SSLs, allocated at the first call."""
+        if self._work is None or self._work[4].shape[0] != m_h:
+            self._work = cycle_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], m_h,
+                                    self.ip[I_N_DISTANCE])
+        return self._work
 
     def compile_check(self) -> bool:
         """Compile :func:`check` (or load it from Numba's cache) for the argument types
         :func:`run_cycles` gives it, without running anything; False when the observations
         are not a table yet (they come with :meth:`set_chunk`).
 
-        The types are those of the arrays :meth:`run` passes and of ``run_cycles``' own work
+        The types are those of the arrays :meth:`run` passes and of the loop's work
         arrays: ``tests/test_warm_up.py`` checks that a run then compiles no other copy.
         """
         if self.human is None:
@@ -749,7 +738,7 @@ class CompiledCycle:
             return t.copy(ndim=t.ndim - 1, layout="C" if t.layout == "C" else "A")
 
         scalars = (0.0, 0, 0.0, 0.0, 0.0, 0.0)  # t, the law's kind, t0, gamma0, rate, blend
-        # run_cycles' own work arrays, from the function that allocates them there.
+        # The loop's work arrays, from the function that allocates them (cycle_work).
         work = check_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], hr.shape[-1],
                           self.ip[I_N_DISTANCE])
         sig = (*(numba.typeof(x) for x in (self.ip, self.fp, self.st, *scalars, np.array(self.plant.q, dtype=float))),
