@@ -89,7 +89,7 @@ if njit is not None:
     _pc_first_feasible = _pc_kernel._first_feasible
     _pc_violation = _pc_kernel._violation
     _q_first_feasible_in = _quintic_kernel._first_feasible_in
-    _q_violation_probed = _quintic_kernel._violation_probed
+    _q_violation = _quintic_kernel._violation
     _q_stopping_distance_in = _quintic_kernel._stopping_distance_in
     _q_search_workspace = _quintic_kernel.search_workspace
     _q_distance_workspace = _quintic_kernel.distance_workspace
@@ -223,10 +223,9 @@ if njit is not None:
             if not found:
                 return
             if ip[I_W1_GT_W0] == 1 and t_prev > ts:
-                # The full test (no probe order), in the search's work arrays.
-                if _q_violation_probed(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
-                                       sblocks[0], sblocks[1], sblocks[2], sblocks[3], sblocks[4], sprobe, swork,
-                                       scoef[0], scoef[1], scoef[2], -1.0) <= 0.0:
+                # The full test, in the search's work arrays.
+                if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
+                                sblocks, sprobe, swork, scoef) <= 0.0:
                     ts = t_prev
         if not 0.0 <= ts <= fp[F_TMAX] * (1 + 1e-9):
             return

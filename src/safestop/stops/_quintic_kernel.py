@@ -236,15 +236,13 @@ if njit is not None:
         # A NaN ratio is skipped by the max in every test too; -1 would mean "not known".
         return max(worst, 0.0)
 
-    @njit(cache=True)
-    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out):
-        """:func:`_violation_probed` probing the first instant after the start."""
-        probe = np.empty(bq.shape[0] + 1, dtype=np.int64)
+    @njit(cache=True, _nrt=False)
+    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, b, probe, work, coef):
+        """:func:`_violation_probed` probing the first instant after the start, in the work arrays
+        of :func:`search_workspace`."""
         probe[0] = min(1, u.shape[0] - 1)
-        work = rnea_workspace(q0.shape[0])
-        c = np.empty((3, q0.shape[0]))
-        return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs,
-                                 out, probe, work, c[0], c[1], c[2], -1.0)
+        return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, b[0], b[1], b[2], b[3],
+                                 b[4], probe, work, coef[0], coef[1], coef[2], -1.0)
 
     @njit(cache=True)
     def distance_workspace(n, nq, n_pts):
@@ -433,10 +431,9 @@ if njit is not None:
         return float(t), bool(ok), int(n), float(v)
 
     def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T):  # noqa: F811
-        nq = q0.shape[0]
-        b = np.empty((5, _BLOCK, nq))
+        b, probe, work, coef = search_workspace(q0.shape[0], _BLOCK)
         return float(_violation(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, float(T), False,
-                                b[0], b[1], b[2], b[3], b[4]))
+                                b, probe, work, coef))
 
     def stopping_distance(chain, idx, radius, q0, v0, a0, T, n, capsule=False):  # noqa: F811
         out = np.empty(idx.shape[0])
