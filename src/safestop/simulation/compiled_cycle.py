@@ -712,6 +712,7 @@ class CompiledCycle:
 
     def _cycle_work(self, m_h: int) -> tuple:
         """:func:`cycle_work`'s arrays for ``m_h`` human SSLs, allocated at the first call."""
+        # Entry 4 is the check's off_b, one per human SSL.
         if self._work is None or self._work[4].shape[0] != m_h:
             self._work = cycle_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], m_h,
                                     self.ip[I_N_DISTANCE])
@@ -737,7 +738,7 @@ class CompiledCycle:
             return t.copy(ndim=t.ndim - 1, layout="C" if t.layout == "C" else "A")
 
         scalars = (0.0, 0, 0.0, 0.0, 0.0, 0.0)  # t, the law's kind, t0, gamma0, rate, blend
-        # The loop's work arrays, from the function that allocates them (cycle_work).
+        # The check's work arrays, from check_work, which cycle_work calls for the loop.
         work = check_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], hr.shape[-1],
                           self.ip[I_N_DISTANCE])
         sig = (*(numba.typeof(x) for x in (self.ip, self.fp, self.st, *scalars, np.array(self.plant.q, dtype=float))),
