@@ -9,6 +9,13 @@ fixed piece of Python work of about the same median duration, interleaved with t
 both see the same machine. The library's supervisor runs with its safe defaults, the default
 person walks, and the robot follows its command exactly (as ``bench_throughput.py update``).
 Prints median, p99, p99.9 and p99 / median for both, and which states the slow updates were in.
+
+The scenario is deterministic (the same calls, with the same arguments, in every pass), so
+``--passes N`` times it N times over and pairs the calls by index. A call that is slow because of
+what it computes is slow in every pass; one that met an interrupt or a stolen time slice is not.
+So the script also prints the tail of the per-call minimum over the passes (the code's own
+tail, with the machine's random interference mostly removed) and how many of the slowest 1 % of
+one pass are among the slowest 1 % of another.
 ``--gc off`` runs the timed pass as a real-time loop would: Python's cyclic garbage collector
 frozen (``gc.freeze()``) and disabled during the loop (reference counting still frees what the update
 allocates; the objects the pass left in reference cycles are counted and printed).
@@ -42,9 +49,12 @@ def main() -> None:
     ap.add_argument("--approach", default="path_consistent")
     ap.add_argument("--constraints", default="paper")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--passes", type=int, default=3, help="timed passes over the same scenario (default 3)")
     ap.add_argument("--gc", choices=["on", "off"], default="on",
                     help="off: the cyclic garbage collector frozen and disabled during the timed pass")
     args = ap.parse_args()
+    if args.passes < 1 or args.cycles < 1:
+        ap.error("--passes and --cycles must be >= 1")
     print(machine_line())
     cfg = default_config()
     robot = make_robot(cfg)
@@ -79,28 +89,48 @@ def main() -> None:
 
     upd, ref, _ = one_pass(10)
     n_work = max(1, int(round(10 * np.median(upd) / np.median(ref))))
-    if args.gc == "off":
-        gc.collect()
-        gc.freeze()
-        gc.disable()
-    try:
-        upd, ref, states = one_pass(n_work)
-    finally:
-        gc.enable()
-    # With the collector off, what the pass left in reference cycles is still there to count.
-    left = gc.collect() if args.gc == "off" else 0
-    print(f"garbage collector {args.gc} during the timed pass"
-          + (f"; it left {left} objects in reference cycles" if args.gc == "off" else ""))
+    passes = []
+    for _ in range(args.passes):
+        if args.gc == "off":
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+        try:
+            passes.append(one_pass(n_work))
+        finally:
+            gc.enable()
+        # With the collector off, what the pass left in reference cycles is still there to count.
+        left = gc.collect() if args.gc == "off" else 0
+    upd, ref, states = passes[0]
+    print(f"garbage collector {args.gc} during the timed passes"
+          + (f"; the last left {left} objects in reference cycles" if args.gc == "off" else ""))
     print(f"{len(upd)} cycles, approach {args.approach}, {args.constraints} limits, seed {args.seed}; "
-          f"fixed work: {n_work} small NumPy expressions per cycle")
-    print(f"{'':24s} {'median':>8s} {'p99':>8s} {'p99.9':>8s} {'p99/median':>11s}")
-    for name, x in (("Supervisor.update [us]", upd), ("fixed work [us]", ref)):
-        p50, p99, p999 = np.median(x), np.percentile(x, 99), np.percentile(x, 99.9)
-        print(f"{name:24s} {p50:8.1f} {p99:8.1f} {p999:8.1f} {p99 / p50:11.2f}")
-    slow = upd > np.percentile(upd, 99)
-    print("states of the slowest 1 % of updates:", dict(collections.Counter(s for s, m in zip(states, slow) if m)))
-    print("states of all updates:", dict(collections.Counter(states)))
+          f"fixed work: {n_work} small NumPy expressions per cycle; {args.passes} timed pass(es)")
+    print(f"{'':34s} {'median':>8s} {'p99':>8s} {'p99.9':>8s} {'p99/median':>11s}")
 
+    def row(name: str, x: np.ndarray) -> None:
+        p50, p99, p999 = np.median(x), np.percentile(x, 99), np.percentile(x, 99.9)
+        print(f"{name:34s} {p50:8.1f} {p99:8.1f} {p999:8.1f} {p99 / p50:11.2f}")
+
+    for i, (u, r, _) in enumerate(passes):
+        row(f"pass {i + 1}: Supervisor.update [us]", u)
+        row(f"pass {i + 1}: fixed work [us]", r)
+    slow = upd > np.percentile(upd, 99)
+    print("states of the slowest 1 % of updates (pass 1):",
+          dict(collections.Counter(s for s, m in zip(states, slow) if m)))
+    print("states of all updates:", dict(collections.Counter(states)))
+    if len(passes) > 1:
+        if any(p[2] != states for p in passes[1:]):
+            print("the passes took different states: no pairing of calls")
+            return
+        u_all = np.array([p[0] for p in passes])
+        r_all = np.array([p[1] for p in passes])
+        print(f"per-call minimum over the {len(passes)} passes (the same calls, paired by index):")
+        row("  Supervisor.update [us]", u_all.min(axis=0))
+        row("  fixed work [us]", r_all.min(axis=0))
+        tops = [set(np.flatnonzero(u > np.percentile(u, 99))) for u in u_all]
+        shared = [len(tops[0] & t) for t in tops[1:]]
+        print(f"slowest 1 % of pass 1 ({len(tops[0])} calls) also among the slowest 1 % of passes 2..: {shared}")
 
 if __name__ == "__main__":
     main()
