@@ -38,10 +38,13 @@ update
     walking person and the robot following the command perfectly (q_measured = the last commanded
     q); when a path is done the next seed's supervisor takes over. Every call is timed with
     ``perf_counter_ns``; a first pass (compilation included) is reported apart from the steady
-    pass over the same scenario.
+    pass over the same scenario. A second steady pass makes the same calls again: the tail of
+    the per-call minimum of the two ("own p99/med") is the code's own, most of the machine's
+    random interference removed (``bench_update_jitter.py --passes`` for more passes).
 reproduce
     ``safestop reproduce`` of each tree into a fresh empty output folder with a fresh kernel cache
-    (first-run compilation included): wall time and CPU time of the child processes. At full size
+    (first-run compilation included): wall time and CPU time of the child processes, and the
+    per-cycle speed-up of every run of the study from the rows' own timings. At full size
     this takes 10-30 min per tree; pass ``--reproduce-args "--n 2 --workers 1"`` for a quick check.
 
 ``--candidate-env KEY=VALUE`` (repeatable) sets environment variables for the candidate only,
@@ -227,11 +230,20 @@ def _worker_update(spec: dict) -> dict:
                 "median": float(np.median(us)), "p90": float(np.percentile(us, 90)),
                 "p99": float(np.percentile(us, 99)), "p99.9": float(np.percentile(us, 99.9)),
                 "max": float(us.max()), "paths_done": paths, "stops": stops, "states": counts,
-                "fingerprint": fingerprint}
+                "fingerprint": fingerprint, "us": us}
 
     first = scenario()  # compilation / cache loading included
     steady = scenario()
-    return {"import": t_import, "first": first, "steady": steady,
+    again = scenario()
+    # The scenario is deterministic, so the two steady passes make the same calls: a call slow in
+    # both is slow for what it computes, one slow in one pass met the machine (an interrupt, a
+    # stolen time slice). The per-call minimum keeps the first kind.
+    paired = steady["fingerprint"] == again["fingerprint"]
+    low = np.minimum(steady["us"], again["us"]) if paired else steady["us"]
+    own = {"paired": paired, "median": float(np.median(low)), "p99": float(np.percentile(low, 99))}
+    for p in (first, steady, again):
+        del p["us"]
+    return {"import": t_import, "first": first, "steady": steady, "own": own,
             "make_supervisor": make_supervisor is not None}
 
 
@@ -448,6 +460,13 @@ def mode_update(args, trees: list[Tree]) -> None:
     rb = statistics.median(o["steady"]["p99"] / o["steady"]["median"] for o in res[base])
     rc = statistics.median(o["steady"]["p99"] / o["steady"]["median"] for o in res[cand])
     print(f"{'p99/median':12s} {rb:10.2f} {'':7s} {rc:10.2f}")
+    if all(o["own"]["paired"] for lab in (base, cand) for o in res[lab]):
+        ob = statistics.median(o["own"]["p99"] / o["own"]["median"] for o in res[base])
+        oc = statistics.median(o["own"]["p99"] / o["own"]["median"] for o in res[cand])
+        print(f"{'own p99/med':12s} {ob:10.2f} {'':7s} {oc:10.2f}   (per-call minimum of two identical steady "
+              f"passes: the machine's random interference mostly removed)")
+    else:
+        print("own p99/median: the two steady passes took different states, not paired")
     print()
     print("first pass (the first subprocess compiles into an empty kernel cache, the later ones load it):")
     for tree in trees:
@@ -520,6 +539,43 @@ def mode_reproduce(args, trees: list[Tree], work: Path) -> None:
             if k not in rb or k not in rc or not all(_same(rb[k].get(m), rc[k].get(m)) for m in COMPARED)]
     print(f"results: {'the same' if not diff else 'DIFFERENT'} in {len(set(rb) | set(rc)) - len(diff)} of "
           f"{len(set(rb) | set(rc))} simulations ({', '.join(COMPARED)})" + (f"; differ: {diff[:10]}" if diff else ""))
+    _per_cycle_of_runs(rb, rc)
+
+
+def _run_us(row: dict) -> float | None:
+    """Wall time per simulated cycle of one study row [us]: the loop and the stop verification."""
+    try:
+        return (float(row["wall_seconds"]) + float(row.get("verify_seconds", 0.0))) / int(row["cycles"]) * 1e6
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return None
+
+
+def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
+    """Per-cycle speed-up of every run of the study (first repeat), from the rows' own timings.
+
+    Each row times its own simulation (``wall_seconds`` + ``verify_seconds``), so this is the
+    per-cycle speed-up over the study's own seeds, caps and workers, the first runs of each worker
+    (which compile or load the kernels) included.
+    """
+    pairs = {}
+    for key in sorted(set(rb) & set(rc)):
+        b, c = _run_us(rb[key]), _run_us(rc[key])
+        if b is not None and c is not None and c > 0:
+            pairs[key] = (b, c)
+    if not pairs:
+        print("per-cycle speed-up of the study's runs: the rows carry no timings")
+        return
+    print(f"per-cycle speed-up of the study's runs (each row's wall_seconds + verify_seconds per cycle, "
+          f"{len(pairs)} runs in both trees; median [min, max]):")
+    groups = {"all": list(pairs.values())}
+    for key, v in pairs.items():
+        groups.setdefault(f"{key[1]} {key[2]}", []).append(v)
+    for name, vs in groups.items():
+        ratios = sorted(b / c for b, c in vs)
+        total = sum(b for b, _ in vs) / sum(c for _, c in vs)
+        print(f"  {name:26s} {len(vs):4d} runs: {statistics.median(b for b, _ in vs):8.1f} -> "
+              f"{statistics.median(c for _, c in vs):7.1f} us/cycle, speed-up {statistics.median(ratios):5.2f}x "
+              f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x")
 
 
 def _describe_candidate(path: Path) -> str:
