@@ -35,8 +35,8 @@ except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
 __all__ = [
     "AXIS_GENERAL", "AXIS_X", "AXIS_Y", "AXIS_Z", "FRICTION_GIVEN_SIGN", "FRICTION_OFF",
     "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "SINCOS_LIBRARY", "SINCOS_VECTOR",
-    "point_kinematics_batch", "rnea_batch", "rnea_batch_into", "rnea_workspace", "rnea_workspace_size",
-    "warmup",
+    "point_kinematics_batch", "point_kinematics_batch_into", "point_kinematics_workspace", "rnea_batch",
+    "rnea_batch_into", "rnea_workspace", "rnea_workspace_size", "warmup",
 ]
 
 # --- joint table columns (one row per joint) -----------------------------------------
@@ -131,7 +131,7 @@ def _jit(fn=None, **options):
     return _njit(cache=True, fastmath=False, nogil=True, **options)(fn)
 
 
-@_jit
+@_jit(_nrt=False)
 def rnea_workspace_size(n: int) -> int:
     """The length of the work array of :func:`rnea_batch_into` for ``n`` joints, any batch."""
     return (n + 2) * 33 * _CHUNK + _trig_size(n)
@@ -151,7 +151,7 @@ def rnea_workspace(n: int) -> np.ndarray:
 _LANES = 8
 
 
-@_jit
+@_jit(_nrt=False)
 def _trig_size(n: int) -> int:
     """Length of the sines-and-cosines part of a work array for ``n`` joints (two regions)."""
     return 2 * (n * _CHUNK + _LANES)
@@ -495,6 +495,13 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
 
 
 @_jit
+def point_kinematics_workspace(n: int) -> np.ndarray:
+    """The work array :func:`point_kinematics_batch_into` needs for a chain of ``n`` joints (any
+    batch size). Contents between calls are meaningless."""
+    return np.empty((n + 1) * 28 * _CHUNK + _trig_size(n))
+
+
+@_jit
 def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
                            qd: np.ndarray, pos_out: np.ndarray, vel_out: np.ndarray,
                            trig: bool) -> None:
@@ -514,11 +521,24 @@ def point_kinematics_batch(table: np.ndarray, points: np.ndarray, q: np.ndarray,
     trig
         SINCOS_LIBRARY or SINCOS_VECTOR: which sine and cosine.
     """
+    point_kinematics_batch_into(table, points, q, qd, pos_out, vel_out, trig,
+                                point_kinematics_workspace(table.shape[0]))
+
+
+# Without reference counting, since it allocates nothing. Compiled callers without reference
+# counting must call this one: a callee that sets no ``_nrt`` of its own inherits the caller's
+# when it is first compiled from it, and an allocating kernel then fails to compile (in a fresh
+# kernel cache, when nothing compiled it before).
+@_jit(_nrt=False)
+def point_kinematics_batch_into(table: np.ndarray, points: np.ndarray, q: np.ndarray,
+                                qd: np.ndarray, pos_out: np.ndarray, vel_out: np.ndarray,
+                                trig: bool, work: np.ndarray) -> None:
+    """:func:`point_kinematics_batch` with the caller's work array (from
+    :func:`point_kinematics_workspace`): for compiled loops that must not allocate."""
     n_t = q.shape[0]
     n = table.shape[0]
     m = points.shape[0]
     # Block 0 is the universe (the world frame, at rest), block i + 1 joint i.
-    work = np.empty((n + 1) * 28 * _CHUNK + _trig_size(n))
     trig_s, trig_c = _trig_rows((n + 1) * 28 * _CHUNK, n)
     for t0 in range(0, n_t, _CHUNK):
         nb = min(_CHUNK, n_t - t0)

@@ -82,7 +82,7 @@ if njit is not None:
     from safestop.paths.path_dynamics import _swept_into
     from safestop.paths.quintic_path import _reference_into
     from safestop.robot import forward_dynamics as _fd
-    from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch
+    from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch_into
     from safestop.stops import _pc_kernel, _quintic_kernel
     from safestop.stops.time_optimal import _brake
 
@@ -106,7 +106,10 @@ if njit is not None:
         for i in range(dst.shape[0]):
             dst[i] = src[i]
 
-    @njit(cache=True)
+    # The loop's callees set ``_nrt=False`` themselves (they allocate nothing): a callee that sets
+    # no flag is compiled with its first caller's, so its build would depend on what compiled it
+    # first (tests/test_nrt_callees.py).
+    @njit(cache=True, _nrt=False)
     def law_state(kind, t0, g0, rate, blend, t):
         """(gamma, gamma_dot, gamma_ddot) of a timing law: :meth:`NominalLaw.state`,
         :meth:`ResumeLaw.state`, :meth:`HoldLaw.state`, the same operations."""
@@ -123,12 +126,12 @@ if njit is not None:
                     rate / tb * 30.0 * u * u * (1.0 - u) ** 2.0)
         return g0, 0.0, 0.0
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def cubic_k(gd0, gdd0, ts):
         """k of :class:`CubicStopLaw`."""
         return -(gd0 + gdd0 * ts) / ts ** 2.0
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def cubic_state(t_start, g0, gd0, gdd0, ts, t):
         """:meth:`CubicStopLaw.state`."""
         tau = min(max(t - t_start, 0.0), ts)
@@ -157,7 +160,7 @@ if njit is not None:
                 return
         _swept_into(W, h, g0, g_end, out)
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def optimal_stop_time(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, buf):
         """t_opt of :class:`TimeOptimalStopProblem` with its defaults (NaN when it falls back)."""
         n, status, _ = _brake(g, max(gd, 0.0), gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max,
@@ -171,11 +174,11 @@ if njit is not None:
             acc += buf[4, i]
         return acc
 
-    @njit(cache=True)
+    @njit(cache=True, _nrt=False)
     def check(ip, fp, st, t, kind, t0, g0law, rate, blend, q_meas, ha, hb, hr, stamp,
               waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
               table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, buf, out,
-              ref3, s_r, tmp, sblocks, sprobe, swork, scoef, dstates, dcoef, dtaus, dpv):
+              ref3, s_r, tmp, sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin):
         """One safety check under a law (the arithmetic of ``Supervisor._check``).
 
         Writes r_SZ into ``r_sz`` and into ``out``: [ok, t_s, t_s of the stop, s_h, margin, k, j,
@@ -245,7 +248,7 @@ if njit is not None:
             cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop, s_s, tmp)
         else:
             _q_stopping_distance_in(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
-                                    ip[I_CAPSULE] == 1, dstates, dcoef, dtaus, dpv)
+                                    ip[I_CAPSULE] == 1, dstates, dcoef, dscratch, dpv, dkin)
         _swept_into(W, h, gnow, g, s_r)
         xi = fp[F_XI]
         for i in range(r_sz.shape[0]):
@@ -257,7 +260,8 @@ if njit is not None:
             s_h += fp[F_NOISE]
         for j in range(hr.shape[0]):
             off_b[j] = hr[j] + s_h
-        point_kinematics_batch(table, points, q_meas.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY)
+        point_kinematics_batch_into(table, points, q_meas.reshape(1, nq), zero.reshape(1, nq), pos, vel,
+                                    SINCOS_LIBRARY, dkin)
         margin, k, j, dist = _closest(pos[0], ssl_idx, ha, hb, r_sz, off_b, _PAR2, _FLOOR)
         out[0] = 1.0
         out[1] = ts
@@ -276,16 +280,16 @@ if njit is not None:
 
     @njit(cache=True)
     def check_work(nq, n_pts, n_ssl, m_h, n_dist):
-        """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``dpv``), for ``nq``
+        """The work arrays :func:`check` takes after ``r_v`` (``pos`` .. ``dkin``), for ``nq``
         joints, ``n_pts`` points, ``n_ssl`` robot SSLs, ``m_h`` human SSLs and ``n_dist``
         instants of the quintic stop's swept distance: allocated once per simulation (by
         :func:`cycle_work`), so that a check allocates nothing."""
         sblocks, sprobe, swork, scoef = _q_search_workspace(nq, _Q_BLOCK)
-        dstates, dcoef, dtaus, dpv = _q_distance_workspace(n_dist, nq, n_pts)
+        dstates, dcoef, dscratch, dpv, dkin = _q_distance_workspace(n_dist, nq, n_pts)
         return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
                 np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)),
                 np.empty(14), np.empty((3, nq)), np.empty(n_ssl), np.empty(n_ssl),
-                sblocks, sprobe, swork, scoef, dstates, dcoef, dtaus, dpv)
+                sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin)
 
     @njit(cache=True)
     def cycle_work(nq, n_pts, n_ssl, m_h, n_dist):
@@ -309,7 +313,7 @@ if njit is not None:
                    cyc, rsz_rows, ratios,
                    rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
                    pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
-                   dstates, dcoef, dtaus, dpv, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
+                   dstates, dcoef, dscratch, dpv, dkin, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
         """Run cycles ``k0`` .. ``k_end - 1`` while none needs a decision.
 
         Returns ``(k, why)``: cycles ``k0 .. k - 1`` ran (their rows written, ``st``, ``lc``,
@@ -370,7 +374,7 @@ if njit is not None:
                 check(ip, fp, st, t, c_kind, c_t0, c_g0, c_rate, c_blend, q, ha, hb, hr, stamp, waypoints, delta, h,
                       A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid, table, gravity, points, ssl_idx, r_v,
                       pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork,
-                      scoef, dstates, dcoef, dtaus, dpv)
+                      scoef, dstates, dcoef, dscratch, dpv, dkin)
                 if out[0] == 0.0:
                     return k, NEEDS_PYTHON
                 if state == STOPPED:
@@ -453,7 +457,8 @@ if njit is not None:
             row[C_TRACK] = track
             row[C_SPEED] = speed
             if not checked:
-                point_kinematics_batch(table, points, q.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY)
+                point_kinematics_batch_into(table, points, q.reshape(1, nq), zero.reshape(1, nq), pos, vel,
+                                            SINCOS_LIBRARY, dkin)
             # The true clearance, to the person (not to what the supervisor was shown).
             row[C_CLEAR] = _closest(pos[0], ssl_idx, true_a[hi], true_b[hi], r_v, true_r[hi], _PAR2, _FLOOR)[0]
             if record:

@@ -61,9 +61,11 @@ if njit is not None:
         return q, qd, qdd
 
     from safestop.robot.kernels import (
+        _U0,
         FRICTION_GIVEN_SIGN,
         SINCOS_LIBRARY,
-        point_kinematics_batch,
+        point_kinematics_batch_into,
+        point_kinematics_workspace,
         rnea_batch_into,
         rnea_workspace,
     )
@@ -247,24 +249,60 @@ if njit is not None:
     @njit(cache=True)
     def distance_workspace(n, nq, n_pts):
         """The work arrays of :func:`_stopping_distance_in` for ``n`` instants, ``nq`` joints
-        and ``n_pts`` points: (states (2, n, nq), coefficients (3, nq), taus (n,),
-        positions and velocities (2, n, n_pts, 3))."""
-        return np.empty((2, n, nq)), np.empty((3, nq)), np.empty(n), np.empty((2, n, n_pts, 3))
+        and ``n_pts`` points: (states (2, n, nq), coefficients (3, nq), scratch (13, n): the
+        instants' tau, then one robot SSL's end points and velocities by coordinate, positions
+        and velocities (2, n, n_pts, 3), the point kinematics' work array)."""
+        return (np.empty((2, n, nq)), np.empty((3, nq)), np.empty((13, n)), np.empty((2, n, n_pts, 3)),
+                point_kinematics_workspace(nq))
 
     @njit(cache=True)
     def _stopping_distance(table, points, q0, v0, a0, T, n, idx, radius, out, capsule=False):
         """S_s of eq. (3): composite Simpson over n (odd) instants of eq. (8) along the stop (with
         ``capsule``, of the capsule bound max(|a_dot|, |b_dot|) + |omega| r_v instead)."""
-        states, coef, taus, pv = distance_workspace(n, q0.shape[0], points.shape[0])
-        _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv)
+        states, coef, scratch, pv, kin = distance_workspace(n, q0.shape[0], points.shape[0])
+        _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, scratch, pv,
+                              kin)
+
+    @njit(cache=True, _nrt=False, inline="always")
+    def _end_speed(g, j, r, capsule):
+        """max(|a_dot|, |b_dot|) of eq. (8) at instant ``j`` of one SSL (radius ``r``), from its end
+        points and velocities by coordinate (``g`` rows 1-12: a, b, a_dot, b_dot); with
+        ``capsule``, the capsule bound instead."""
+        dx = g[4, j] - g[1, j]
+        dy = g[5, j] - g[2, j]
+        dz = g[6, j] - g[3, j]
+        L = math.sqrt(dx * dx + dy * dy + dz * dz)
+        wx = g[10, j] - g[7, j]
+        wy = g[11, j] - g[8, j]
+        wz = g[12, j] - g[9, j]
+        if L > 1e-12:
+            ux, uy, uz = dx / L, dy / L, dz / L
+            dot = ux * wx + uy * wy + uz * wz
+            dux = (wx - ux * dot) / L * r
+            duy = (wy - uy * dot) / L * r
+            duz = (wz - uz * dot) / L * r
+        else:
+            dux = duy = duz = 0.0
+        if capsule:
+            sa = math.sqrt(g[7, j] ** 2 + g[8, j] ** 2 + g[9, j] ** 2)
+            sb = math.sqrt(g[10, j] ** 2 + g[11, j] ** 2 + g[12, j] ** 2)
+            spin = math.sqrt(dux * dux + duy * duy + duz * duz)  # |omega_perp| r_v
+            sa += spin
+            sb += spin
+        else:
+            sa = math.sqrt((g[7, j] - dux) ** 2 + (g[8, j] - duy) ** 2 + (g[9, j] - duz) ** 2)
+            sb = math.sqrt((g[10, j] + dux) ** 2 + (g[11, j] + duy) ** 2 + (g[12, j] + duz) ** 2)
+        return max(sa, sb)
 
     @njit(cache=True, _nrt=False)
-    def _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, taus, pv):
+    def _stopping_distance_in(table, points, q0, v0, a0, T, n, idx, radius, out, capsule, states, coef, scratch,
+                              pv, kin):
         """:func:`_stopping_distance` in the work arrays of :func:`distance_workspace`."""
         nq = q0.shape[0]
         q = states[0]
         qd = states[1]
         c3, c4, c5 = coef[0], coef[1], coef[2]
+        taus = scratch[0]
         _coefficients(v0, a0, T, c3, c4, c5)
         # Each instant's tau once, not once per joint (a division each: a fifth of this loop).
         for j in range(n):
@@ -276,42 +314,34 @@ if njit is not None:
                 qd[j, m] = v0[m] + tau * (a0[m] + tau * (3 * c3[m] + tau * (4 * c4[m] + tau * 5 * c5[m])))
         pos = pv[0]
         vel = pv[1]
-        point_kinematics_batch(table, points, q, qd, pos, vel, SINCOS_LIBRARY)
+        point_kinematics_batch_into(table, points, q, qd, pos, vel, SINCOS_LIBRARY, kin)
         h = T / (n - 1)
+        un = np.uint64(n)
+        f = scratch[0]  # the integrand (the taus are used)
         for k in range(idx.shape[0]):
-            acc = 0.0
             ia = idx[k, 0]
             ib = idx[k, 1]
             r = radius[k]
+            # The SSL's ends by coordinate, each a contiguous row, and the integrand in a loop
+            # of its own: LLVM vectorises it (the square roots and divisions of all instants at
+            # once), which it did not over (n, n_pts, 3) rows with the sum in the same loop.
+            # The same operations per instant, and the sum in the same order: the same bits.
             for j in range(n):
-                dx = pos[j, ib, 0] - pos[j, ia, 0]
-                dy = pos[j, ib, 1] - pos[j, ia, 1]
-                dz = pos[j, ib, 2] - pos[j, ia, 2]
-                L = math.sqrt(dx * dx + dy * dy + dz * dz)
-                wx = vel[j, ib, 0] - vel[j, ia, 0]
-                wy = vel[j, ib, 1] - vel[j, ia, 1]
-                wz = vel[j, ib, 2] - vel[j, ia, 2]
-                if L > 1e-12:
-                    ux, uy, uz = dx / L, dy / L, dz / L
-                    dot = ux * wx + uy * wy + uz * wz
-                    dux = (wx - ux * dot) / L * r
-                    duy = (wy - uy * dot) / L * r
-                    duz = (wz - uz * dot) / L * r
-                else:
-                    dux = duy = duz = 0.0
-                if capsule:
-                    sa = math.sqrt(vel[j, ia, 0] ** 2 + vel[j, ia, 1] ** 2 + vel[j, ia, 2] ** 2)
-                    sb = math.sqrt(vel[j, ib, 0] ** 2 + vel[j, ib, 1] ** 2 + vel[j, ib, 2] ** 2)
-                    spin = math.sqrt(dux * dux + duy * duy + duz * duz)  # |omega_perp| r_v
-                    sa += spin
-                    sb += spin
-                else:
-                    sa = math.sqrt((vel[j, ia, 0] - dux) ** 2 + (vel[j, ia, 1] - duy) ** 2
-                                   + (vel[j, ia, 2] - duz) ** 2)
-                    sb = math.sqrt((vel[j, ib, 0] + dux) ** 2 + (vel[j, ib, 1] + duy) ** 2
-                                   + (vel[j, ib, 2] + duz) ** 2)
+                for c in range(3):
+                    scratch[1 + c, j] = pos[j, ia, c]
+                    scratch[4 + c, j] = pos[j, ib, c]
+                    scratch[7 + c, j] = vel[j, ia, c]
+                    scratch[10 + c, j] = vel[j, ib, c]
+            if capsule:
+                for j in range(_U0, un):
+                    f[j] = _end_speed(scratch, j, r, True)
+            else:
+                for j in range(_U0, un):
+                    f[j] = _end_speed(scratch, j, r, False)
+            acc = 0.0
+            for j in range(n):
                 w = 1.0 if (j == 0 or j == n - 1) else (4.0 if j % 2 == 1 else 2.0)
-                acc += w * max(sa, sb)
+                acc += w * f[j]
             out[k] = acc * h / 3.0
 
     @njit(cache=True)
