@@ -537,8 +537,9 @@ def mode_reproduce(args, trees: list[Tree], work: Path) -> None:
     rb, rc = res[base][0]["rows"], res[cand][0]["rows"]
     diff = [k for k in sorted(set(rb) | set(rc))
             if k not in rb or k not in rc or not all(_same(rb[k].get(m), rc[k].get(m)) for m in COMPARED)]
-    print(f"results: {'the same' if not diff else 'DIFFERENT'} in {len(set(rb) | set(rc)) - len(diff)} of "
-          f"{len(set(rb) | set(rc))} simulations ({', '.join(COMPARED)})" + (f"; differ: {diff[:10]}" if diff else ""))
+    n_all = len(set(rb) | set(rc))
+    print(f"results ({', '.join(COMPARED)}): the same in {n_all - len(diff)} of {n_all} simulations"
+          + (f"; {len(diff)} differ, the first: {diff[:10]}" if diff else ""))
     _per_cycle_of_runs(rb, rc)
 
 
