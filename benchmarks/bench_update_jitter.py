@@ -16,6 +16,7 @@ what it computes is slow in every pass; one that met an interrupt or a stolen ti
 So the script also prints the tail of the per-call minimum over the passes (the code's own
 tail, with the machine's random interference mostly removed) and how many of the slowest 1 % of
 one pass are among the slowest 1 % of another.
+
 ``--gc off`` runs the timed pass as a real-time loop would: Python's cyclic garbage collector
 frozen (``gc.freeze()``) and disabled during the loop (reference counting still frees what the update
 allocates; the objects the pass left in reference cycles are counted and printed).
@@ -131,6 +132,7 @@ def main() -> None:
         tops = [set(np.flatnonzero(u > np.percentile(u, 99))) for u in u_all]
         shared = [len(tops[0] & t) for t in tops[1:]]
         print(f"slowest 1 % of pass 1 ({len(tops[0])} calls) also among the slowest 1 % of passes 2..: {shared}")
+
 
 if __name__ == "__main__":
     main()

@@ -249,9 +249,10 @@ if njit is not None:
     @njit(cache=True)
     def distance_workspace(n, nq, n_pts):
         """The work arrays of :func:`_stopping_distance_in` for ``n`` instants, ``nq`` joints
-        and ``n_pts`` points: (states (2, n, nq), coefficients (3, nq), scratch (13, n): the
-        instants' tau, then one robot SSL's end points and velocities by coordinate, positions
-        and velocities (2, n, n_pts, 3), the point kinematics' work array)."""
+        and ``n_pts`` points: (states (2, n, nq), coefficients (3, nq), scratch (13, n): row 0
+        the instants' tau, then the integrand, rows 1-12 one robot SSL's end points and
+        velocities by coordinate, positions and velocities (2, n, n_pts, 3), the point
+        kinematics' work array)."""
         return (np.empty((2, n, nq)), np.empty((3, nq)), np.empty((13, n)), np.empty((2, n, n_pts, 3)),
                 point_kinematics_workspace(nq))
 
