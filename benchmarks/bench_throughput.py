@@ -44,7 +44,8 @@ update
 reproduce
     ``safestop reproduce`` of each tree into a fresh empty output folder with a fresh kernel cache
     (first-run compilation included): wall time and CPU time of the child processes, and the
-    per-cycle speed-up of every run of the study from the rows' own timings. At full size
+    per-cycle speed-up of every run of the study from the rows' own timings, with the share of
+    the study's run time each approach and set takes. At full size
     this takes 10-30 min per tree; pass ``--reproduce-args "--n 2 --workers 1"`` for a quick check.
 
 ``--candidate-env KEY=VALUE`` (repeatable) sets environment variables for the candidate only,
@@ -569,14 +570,24 @@ def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
     print(f"per-cycle speed-up of the study's runs (each row's wall_seconds + verify_seconds per cycle, "
           f"{len(pairs)} runs in both trees; median [min, max]):")
     groups = {"all": list(pairs.values())}
+    seconds = {"all": [0.0, 0.0]}
     for key, v in pairs.items():
-        groups.setdefault(f"{key[1]} {key[2]}", []).append(v)
+        name = f"{key[1]} {key[2]}"
+        groups.setdefault(name, []).append(v)
+        # The run's own seconds (wall + verify), for the share of the study each group takes.
+        for name_ in (name, "all"):
+            acc = seconds.setdefault(name_, [0.0, 0.0])
+            acc[0] += v[0] * int(rb[key]["cycles"]) * 1e-6
+            acc[1] += v[1] * int(rc[key]["cycles"]) * 1e-6
+    all_b, all_c = seconds["all"]
     for name, vs in groups.items():
         ratios = sorted(b / c for b, c in vs)
         total = sum(b for b, _ in vs) / sum(c for _, c in vs)
+        sb, sc = seconds[name]
         print(f"  {name:26s} {len(vs):4d} runs: {statistics.median(b for b, _ in vs):8.1f} -> "
               f"{statistics.median(c for _, c in vs):7.1f} us/cycle, speed-up {statistics.median(ratios):5.2f}x "
-              f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x")
+              f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x; "
+              f"{sb:7.1f} -> {sc:6.1f} run-s ({100 * sb / all_b:3.0f} % -> {100 * sc / all_c:3.0f} % of the study)")
 
 
 def _describe_candidate(path: Path) -> str:

@@ -32,6 +32,7 @@ from safestop.robot.bundled import load_robot
 from safestop.simulation import compiled_cycle as cc
 from safestop.simulation.run import simulate
 from safestop.stops.planners import default_chain
+from safestop.supervisor.supervisor import STATE_CODES, State
 
 pytestmark = pytest.mark.skipif(not cc.available(), reason="the compiled cycle needs Numba")
 
@@ -206,3 +207,28 @@ def test_a_scalar_drive_limit_runs_compiled_as_on_the_python_cycle():
     assert runs[0].summary["cycle_path"] == "compiled"
     _assert_same_run(*runs)
     assert runs[1].summary["saturated_cycles"] > 0  # the limit binds
+
+
+@pytest.mark.parametrize("approach", ["path_consistent", "quintic"])
+def test_a_repeated_resume_check_reuses_the_last_search_and_changes_nothing(approach, monkeypatch):
+    # Held at rest, the robot's resume check has the same inputs every cycle; the loop takes its
+    # search (and approach (2)'s swept distance) from the last check. The run must be the Python
+    # cycle's, which searches every time, and the reuse must have happened.
+    loops = []
+    init = cc.CompiledCycle.__init__
+
+    def spy(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        loops.append(self)
+
+    monkeypatch.setattr(cc.CompiledCycle, "__init__", spy)
+    a = _run(1, approach, "franka", None, 20.0)
+    monkeypatch.undo()
+    b = _run(1, approach, "franka", False, 20.0)
+    _assert_same_run(a, b)
+    stopped = int(np.sum(a.series["state"] == STATE_CODES[State.STOPPED]))
+    assert len(loops) == 1 and loops[0]._work[cc.W_MEMO].shape == (cc.N_MEMO,)
+    assert stopped > 100
+    # Every held cycle but the first two of each stay at rest repeats (a few more miss at the
+    # loop's returns to Python).
+    assert 0.5 * stopped < loops[0].repeated_checks < stopped

@@ -64,6 +64,11 @@ N_ST = 23
 # --- the last check (lc) ---------------------------------------------------------------
 L_TS, L_SH, L_MARGIN, L_DIST, L_K, L_J, L_FLAGGED, L_G, L_GD, L_GDD, L_TSTAR, L_T, L_TS_STOP, L_AGE = range(14)
 N_LC = 14
+# --- the last search (memo): its inputs and results ----------------------------------------
+M_VALID, M_G, M_GD, M_GDD, M_HINT, M_TPREV, M_TS, M_HAS_TOPT, M_TOPT, M_HAS_SS, M_HITS = range(11)
+N_MEMO = 11
+#: Index of the memo in :func:`check_work`'s (and :func:`cycle_work`'s) tuple.
+W_MEMO = 21
 # --- per-cycle columns (cyc), one row per cycle ------------------------------------------
 C_STATE, C_TS, C_CHECKED, C_CLEAR, C_SPEED, C_NSAT, C_TRACK, C_GAMMA, C_SH, C_MARGIN, C_DIST, C_FLAGGED = range(12)
 N_CYC = 12
@@ -105,6 +110,11 @@ if njit is not None:
         compilation."""
         for i in range(dst.shape[0]):
             dst[i] = src[i]
+
+    @njit(cache=True, _nrt=False, inline="always")
+    def _same(a, b):
+        """Whether two floats are the same number, the sign of a zero included (NaN is never)."""
+        return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
 
     # The loop's callees set ``_nrt=False`` themselves (they allocate nothing): a callee that sets
     # no flag is compiled with its first caller's, so its build would depend on what compiled it
@@ -178,13 +188,24 @@ if njit is not None:
     def check(ip, fp, st, t, kind, t0, g0law, rate, blend, q_meas, ha, hb, hr, stamp,
               waypoints, delta, h, A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid,
               table, gravity, points, ssl_idx, r_v, pos, vel, zero, r_sz, off_b, s_s, tdm, buf, out,
-              ref3, s_r, tmp, sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin):
+              ref3, s_r, tmp, sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin, memo):
         """One safety check under a law (the arithmetic of ``Supervisor._check``).
 
         Writes r_SZ into ``r_sz`` and into ``out``: [ok, t_s, t_s of the stop, s_h, margin, k, j,
         distance, t*, gamma, gamma_dot, gamma_ddot, ratio to optimal or NaN, age of the data]. ``ok`` is 0 when
         the supervisor would decide something (no feasible t_s, a state off the path).
-        Changes nothing else.
+        Changes nothing else, apart from its work arrays.
+
+        ``memo`` (:data:`N_MEMO`) keeps the inputs and results of the last search: a check
+        whose law state at t* (gamma, gamma_dot, gamma_ddot), warm start and t_s,prev are the
+        same numbers as the last one's gets the same t_s and time-optimal reference, and for
+        approach (2) the same swept distance (all functions of those numbers and of the run's
+        constants), so they are taken from it, bit for bit. That is a robot held at rest: its
+        resume check repeats from its third cycle on (the resume law starts at t, so its state
+        at t* = t + t_r is a function of the rounded (t + t_r) - t, the same number over long
+        stretches of t). The caller sets ``memo[M_VALID]`` to 0 whenever the arrays or constants
+        behind it may have changed (``run_cycles`` does at every call); ``memo[M_HITS]`` counts
+        the repeats.
         """
         dt = fp[F_DT]
         t_star = t + fp[F_TR]
@@ -206,7 +227,16 @@ if njit is not None:
         tol = fp[F_TOL]
         approach = ip[I_APPROACH]
         nq = waypoints.shape[1]
-        if approach == APPROACH_PC:
+        repeat = (memo[M_VALID] == 1.0 and _same(memo[M_G], g) and _same(memo[M_GD], gd)
+                  and _same(memo[M_GDD], gdd) and _same(memo[M_HINT], hint) and _same(memo[M_TPREV], t_prev))
+        if repeat:
+            memo[M_HITS] += 1.0  # counted over the whole simulation (tests, benchmarks)
+        else:
+            memo[M_VALID] = 0.0
+        q0, qd0, qdd0 = ref3[0], ref3[1], ref3[2]  # approach (2)'s stop starts there
+        if repeat:
+            ts = memo[M_TS]
+        elif approach == APPROACH_PC:
             ts, found, _, _ = _pc_first_feasible(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst,
                                                  grid, tol, hint)
             if not found:
@@ -215,11 +245,7 @@ if njit is not None:
                 if _pc_violation(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t_prev,
                                  _FULL) <= 0.0:
                     ts = t_prev
-            q0 = zero
-            qd0 = zero
-            qdd0 = zero
         else:
-            q0, qd0, qdd0 = ref3[0], ref3[1], ref3[2]
             _reference_into(waypoints, delta, g, gd, gdd, q0, qd0, qdd0)
             ts, found, _, _ = _q_first_feasible_in(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol,
                                                    hint, sblocks, sprobe, swork, scoef)
@@ -230,13 +256,24 @@ if njit is not None:
                 if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
                                 sblocks, sprobe, swork, scoef) <= 0.0:
                     ts = t_prev
+        if not repeat:
+            memo[M_G], memo[M_GD], memo[M_GDD], memo[M_HINT], memo[M_TPREV] = g, gd, gdd, hint, t_prev
+            memo[M_TS] = ts
+            memo[M_HAS_TOPT] = 0.0
+            memo[M_HAS_SS] = 0.0
+            memo[M_VALID] = 1.0
         if not 0.0 <= ts <= fp[F_TMAX] * (1 + 1e-9):
             return
         # The reference ratio (every ref_every-th check, while moving along the path).
         ratio = math.nan
         every = ip[I_REF_EVERY]
         if every > 0 and (int(st[S_NCHECKS]) + 1) % every == 0 and gd > 0.0:
-            t_opt = optimal_stop_time(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tdm, buf)
+            if memo[M_HAS_TOPT] == 1.0:
+                t_opt = memo[M_TOPT]
+            else:
+                t_opt = optimal_stop_time(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tdm, buf)
+                memo[M_TOPT] = t_opt
+                memo[M_HAS_TOPT] = 1.0
             if t_opt > 0.0 and ts > fp[F_TMIN] * (1 + 1e-9):
                 ratio = ts / t_opt
         ts_stop = ts
@@ -245,10 +282,13 @@ if njit is not None:
         if not ts_stop > 0.0:
             return
         if approach == APPROACH_PC:
+            # Not from the memo: the cubic stop's reversal instant is computed from t* itself.
             cubic_stopping_distance(W, h, t_star, g, gd, gdd, ts_stop, s_s, tmp)
-        else:
+        elif memo[M_HAS_SS] != 1.0:
+            # (Otherwise s_s still holds the repeated stop's swept distance: only this writes it.)
             _q_stopping_distance_in(table, points, q0, qd0, qdd0, ts_stop, ip[I_N_DISTANCE], ssl_idx, r_v, s_s,
                                     ip[I_CAPSULE] == 1, dstates, dcoef, dscratch, dpv, dkin)
+            memo[M_HAS_SS] = 1.0
         _swept_into(W, h, gnow, g, s_r)
         xi = fp[F_XI]
         for i in range(r_sz.shape[0]):
@@ -289,7 +329,7 @@ if njit is not None:
         return (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq), np.empty(n_ssl), np.empty(m_h),
                 np.empty(n_ssl), np.full(nq, np.inf), np.empty((5, int(math.ceil(2.0 / 2e-4)) + 8)),
                 np.empty(14), np.empty((3, nq)), np.empty(n_ssl), np.empty(n_ssl),
-                sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin)
+                sblocks, sprobe, swork, scoef, dstates, dcoef, dscratch, dpv, dkin, np.zeros(N_MEMO))
 
     @njit(cache=True)
     def cycle_work(nq, n_pts, n_ssl, m_h, n_dist):
@@ -313,7 +353,7 @@ if njit is not None:
                    cyc, rsz_rows, ratios,
                    rec_q, rec_qd, rec_qref, rec_qdref, rec_tau, rec_rsz,
                    pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork, scoef,
-                   dstates, dcoef, dscratch, dpv, dkin, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
+                   dstates, dcoef, dscratch, dpv, dkin, memo, tau, sat, q_new, qd_new, qdd_new, qref, qdref, qddref):
         """Run cycles ``k0`` .. ``k_end - 1`` while none needs a decision.
 
         Returns ``(k, why)``: cycles ``k0 .. k - 1`` ran (their rows written, ``st``, ``lc``,
@@ -327,6 +367,9 @@ if njit is not None:
         dt = fp[F_DT]
         eps = fp[F_EPS]
         record = ip[I_RECORD] == 1
+        # The last call's search is not carried over: the Python cycles between two calls may
+        # change what it depends on (a fault's drive limits, the planner's tables).
+        memo[M_VALID] = 0.0
         for k in range(k0, k_end):
             t = k * dt
             state = int(st[S_STATE])
@@ -374,7 +417,7 @@ if njit is not None:
                 check(ip, fp, st, t, c_kind, c_t0, c_g0, c_rate, c_blend, q, ha, hb, hr, stamp, waypoints, delta, h,
                       A, B, C, DQ, DDQ, FV, FC, W, tau_max, qdd_max, u, grid, table, gravity, points, ssl_idx, r_v,
                       pos, vel, zero, r_sz, off_b, s_s, tdm, bufT, out, ref3, s_r, tmp, sblocks, sprobe, swork,
-                      scoef, dstates, dcoef, dscratch, dpv, dkin)
+                      scoef, dstates, dcoef, dscratch, dpv, dkin, memo)
                 if out[0] == 0.0:
                     return k, NEEDS_PYTHON
                 if state == STOPPED:
@@ -722,6 +765,12 @@ class CompiledCycle:
             self._work = cycle_work(self.rest_q.shape[0], self.tables[17].shape[0], self.tables[18].shape[0], m_h,
                                     self.ip[I_N_DISTANCE])
         return self._work
+
+    @property
+    def repeated_checks(self) -> int:
+        """How many checks of this simulation's loop took their search from the last one
+        (:func:`check`'s ``memo``)."""
+        return 0 if self._work is None else int(self._work[W_MEMO][M_HITS])
 
     def compile_check(self) -> bool:
         """Compile :func:`check` (or load it from Numba's cache) for the argument types
