@@ -544,10 +544,15 @@ def mode_reproduce(args, trees: list[Tree], work: Path) -> None:
     _per_cycle_of_runs(rb, rc)
 
 
+def _run_seconds(row: dict) -> float:
+    """Wall time of one study row's simulation [s]: the loop and the stop verification."""
+    return float(row["wall_seconds"]) + float(row.get("verify_seconds", 0.0))
+
+
 def _run_us(row: dict) -> float | None:
-    """Wall time per simulated cycle of one study row [us]: the loop and the stop verification."""
+    """Wall time per simulated cycle of one study row [us] (:func:`_run_seconds` per cycle)."""
     try:
-        return (float(row["wall_seconds"]) + float(row.get("verify_seconds", 0.0))) / int(row["cycles"]) * 1e6
+        return _run_seconds(row) / int(row["cycles"]) * 1e6
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return None
 
@@ -574,11 +579,11 @@ def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
     for key, v in pairs.items():
         name = f"{key[1]} {key[2]}"
         groups.setdefault(name, []).append(v)
-        # The run's own seconds (wall + verify), for the share of the study each group takes.
+        # The runs' own seconds, for the share of the study each group takes.
         for name_ in (name, "all"):
             acc = seconds.setdefault(name_, [0.0, 0.0])
-            acc[0] += v[0] * int(rb[key]["cycles"]) * 1e-6
-            acc[1] += v[1] * int(rc[key]["cycles"]) * 1e-6
+            acc[0] += _run_seconds(rb[key])
+            acc[1] += _run_seconds(rc[key])
     all_b, all_c = seconds["all"]
     for name, vs in groups.items():
         ratios = sorted(b / c for b, c in vs)

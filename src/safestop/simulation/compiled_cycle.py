@@ -229,34 +229,34 @@ if njit is not None:
         nq = waypoints.shape[1]
         repeat = (memo[M_VALID] == 1.0 and _same(memo[M_G], g) and _same(memo[M_GD], gd)
                   and _same(memo[M_GDD], gdd) and _same(memo[M_HINT], hint) and _same(memo[M_TPREV], t_prev))
-        if repeat:
-            memo[M_HITS] += 1.0  # counted over the whole simulation (tests, benchmarks)
-        else:
-            memo[M_VALID] = 0.0
         q0, qd0, qdd0 = ref3[0], ref3[1], ref3[2]  # approach (2)'s stop starts there
         if repeat:
+            memo[M_HITS] += 1.0  # counted over the whole simulation (tests, benchmarks)
             ts = memo[M_TS]
-        elif approach == APPROACH_PC:
-            ts, found, _, _ = _pc_first_feasible(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst,
-                                                 grid, tol, hint)
-            if not found:
-                return
-            if ip[I_W1_GT_W0] == 1 and t_prev > ts:
-                if _pc_violation(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t_prev,
-                                 _FULL) <= 0.0:
-                    ts = t_prev
         else:
-            _reference_into(waypoints, delta, g, gd, gdd, q0, qd0, qdd0)
-            ts, found, _, _ = _q_first_feasible_in(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid, tol,
-                                                   hint, sblocks, sprobe, swork, scoef)
-            if not found:
-                return
-            if ip[I_W1_GT_W0] == 1 and t_prev > ts:
-                # The full test, in the search's work arrays.
-                if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
-                                sblocks, sprobe, swork, scoef) <= 0.0:
-                    ts = t_prev
-        if not repeat:
+            # Forgotten before the search: it overwrites ref3, from which a repeat of the old
+            # inputs would compute its swept distance, and may end here without a t_s.
+            memo[M_VALID] = 0.0
+            if approach == APPROACH_PC:
+                ts, found, _, _ = _pc_first_feasible(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max,
+                                                     n_inst, grid, tol, hint)
+                if not found:
+                    return
+                if ip[I_W1_GT_W0] == 1 and t_prev > ts:
+                    if _pc_violation(g, gd, gdd, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, n_inst, t_prev,
+                                     _FULL) <= 0.0:
+                        ts = t_prev
+            else:
+                _reference_into(waypoints, delta, g, gd, gdd, q0, qd0, qdd0)
+                ts, found, _, _ = _q_first_feasible_in(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid,
+                                                       tol, hint, sblocks, sprobe, swork, scoef)
+                if not found:
+                    return
+                if ip[I_W1_GT_W0] == 1 and t_prev > ts:
+                    # The full test, in the search's work arrays.
+                    if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
+                                    sblocks, sprobe, swork, scoef) <= 0.0:
+                        ts = t_prev
             memo[M_G], memo[M_GD], memo[M_GDD], memo[M_HINT], memo[M_TPREV] = g, gd, gdd, hint, t_prev
             memo[M_TS] = ts
             memo[M_HAS_TOPT] = 0.0
