@@ -216,10 +216,14 @@ def page(browser, run_dir):
 
 
 def _canvas_pixels(page) -> np.ndarray:
+    """The canvas as the page shows it, once the latest change has been drawn and composited."""
     from io import BytesIO
 
     from PIL import Image
 
+    page.wait_for_function("() => !safestopReplay.renderPending && safestopReplay.framesDrawn > 0")
+    # Two animation frames: the drawn buffer reaches the compositor on the frame after it is drawn.
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     png = page.locator("#view canvas").screenshot()
     return np.asarray(Image.open(BytesIO(png)).convert("RGB")).astype(int)
 
@@ -235,12 +239,37 @@ def test_page_loads_from_a_file_url_with_no_console_error_and_no_network_request
     assert page.log["requests"] == [(run_dir / "replay.html").as_uri()]
 
 
+def _drawn_fraction(px: np.ndarray) -> np.ndarray:
+    background = np.array([0xF4, 0xF5, 0xF7])
+    return np.abs(px - background).sum(axis=2) > 30
+
+
 def test_the_3d_canvas_draws_non_blank_pixels(page):
     px = _canvas_pixels(page)
-    background = np.array([0xF4, 0xF5, 0xF7])
-    drawn = np.abs(px - background).sum(axis=2) > 30
-    assert drawn.mean() > 0.05
+    drawn = _drawn_fraction(px)
+    state = page.evaluate("({frames: safestopReplay.framesDrawn, losses: safestopReplay.contextLosses})")
+    assert drawn.mean() > 0.05, state
     assert len(np.unique(px.reshape(-1, 3)[drawn.ravel()], axis=0)) > 100  # shaded geometry, not one flat fill
+
+
+def test_the_scene_is_drawn_again_after_the_webgl_context_is_lost_and_restored(browser, run_dir):
+    pg = browser.new_page(viewport={"width": 1200, "height": 800})
+    try:
+        pg.goto((run_dir / "replay.html").as_uri())
+        pg.wait_for_function("() => window.safestopReplay && window.safestopReplay.ready", timeout=20_000)
+        before = _drawn_fraction(_canvas_pixels(pg)).mean()
+        frames = pg.evaluate("""() => {
+            const ext = document.querySelector("#view canvas").getContext("webgl2").getExtension("WEBGL_lose_context");
+            window.__lose = ext;
+            ext.loseContext();
+            return safestopReplay.framesDrawn; }""")
+        pg.wait_for_function("() => safestopReplay.contextLosses === 1")
+        pg.evaluate("() => window.__lose.restoreContext()")
+        pg.wait_for_function(f"() => safestopReplay.framesDrawn > {frames}", timeout=10_000)
+        after = _drawn_fraction(_canvas_pixels(pg)).mean()
+        assert before > 0.05 and abs(after - before) < 0.01
+    finally:
+        pg.close()
 
 
 def test_scrubbing_changes_the_drawing_and_the_robot_follows_the_recorded_joints(page, recorded, robot):

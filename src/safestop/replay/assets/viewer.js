@@ -393,7 +393,9 @@
     needsRender = true;
   }
   const tmp = new THREE.Vector3();
+  const gl = renderer.getContext();
   function render() {
+    if (gl.isContextLost()) return;  // drawn again on webglcontextrestored
     renderer.render(scene, camera);
     const c = S.closest, o6 = 6 * index;
     tmp.set((c[o6] + c[o6 + 3]) / 2, (c[o6 + 1] + c[o6 + 4]) / 2, (c[o6 + 2] + c[o6 + 5]) / 2).project(camera);
@@ -402,7 +404,16 @@
     const d = S.pair_clearance[index];
     pairLabel.textContent = (d === null ? "n/a" : (100 * d).toFixed(1) + " cm") + " (" + pairNames(index) + ")";
     needsRender = false;
+    api.framesDrawn += 1;
   }
+  // A lost WebGL context (a GPU process reset, a driver's watchdog) leaves the canvas blank;
+  // three.js rebuilds its GL state when the browser restores the context, and the scene is
+  // then drawn again.
+  api.framesDrawn = 0;
+  api.contextLosses = 0;
+  Object.defineProperty(api, "renderPending", { get: function () { return needsRender; } });
+  renderer.domElement.addEventListener("webglcontextlost", function () { api.contextLosses += 1; });
+  renderer.domElement.addEventListener("webglcontextrestored", function () { needsRender = true; });
   function frame(now) {
     if (playing) {
       if (lastWall !== null) {
