@@ -412,7 +412,7 @@
   api.framesDrawn = 0;
   api.contextLosses = 0;
   Object.defineProperty(api, "renderPending", { get: function () { return needsRender; } });
-  renderer.domElement.addEventListener("webglcontextlost", function () { api.contextLosses += 1; });
+  renderer.domElement.addEventListener("webglcontextlost", function () { api.contextLosses += 1; needsRender = true; });
   renderer.domElement.addEventListener("webglcontextrestored", function () { needsRender = true; });
   function frame(now) {
     if (playing) {
