@@ -593,6 +593,18 @@ def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
               f"{statistics.median(c for _, c in vs):7.1f} us/cycle, speed-up {statistics.median(ratios):5.2f}x "
               f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x; "
               f"{sb:7.1f} -> {sc:6.1f} run-s ({100 * sb / all_b:3.0f} % -> {100 * sc / all_c:3.0f} % of the study)")
+    # The reading, "per simulated cycle, median over the study's seeds": each seed's runs
+    # together, their seconds over their cycles in each tree.
+    per_seed: dict[int, list[float]] = {}
+    for key in pairs:
+        acc = per_seed.setdefault(key[0], [0.0, 0.0, 0.0, 0.0])
+        acc[0] += _run_seconds(rb[key])
+        acc[1] += int(rb[key]["cycles"])
+        acc[2] += _run_seconds(rc[key])
+        acc[3] += int(rc[key]["cycles"])
+    seed_ratios = sorted((sb / nb) / (sc / nc) for sb, nb, sc, nc in per_seed.values() if sc > 0)
+    print(f"  per seed (the seed's runs together, seconds per cycle), {len(seed_ratios)} seeds: median speed-up "
+          f"{statistics.median(seed_ratios):.2f}x [{seed_ratios[0]:.2f}, {seed_ratios[-1]:.2f}]")
 
 
 def _describe_candidate(path: Path) -> str:
