@@ -541,7 +541,7 @@ def mode_reproduce(args, trees: list[Tree], work: Path) -> None:
     n_all = len(set(rb) | set(rc))
     print(f"results ({', '.join(COMPARED)}): the same in {n_all - len(diff)} of {n_all} simulations"
           + (f"; {len(diff)} differ, the first: {diff[:10]}" if diff else ""))
-    _per_cycle_of_runs(rb, rc)
+    _per_cycle_of_runs([o["rows"] for o in res[base]], [o["rows"] for o in res[cand]])
 
 
 def _run_seconds(row: dict) -> float:
@@ -557,13 +557,29 @@ def _run_us(row: dict) -> float | None:
         return None
 
 
-def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
-    """Per-cycle speed-up of every run of the study (first repeat), from the rows' own timings.
+def _median_row(rows: list[dict], key: tuple) -> dict | None:
+    """One run's row with its seconds the median over the repeats that have it (the other
+    columns from the first: a tree's results are the same in every repeat)."""
+    have = [r[key] for r in rows if key in r and _run_us(r[key]) is not None]
+    if not have:
+        return None
+    row = dict(have[0])
+    row["wall_seconds"] = statistics.median(_run_seconds(r) for r in have)
+    row["verify_seconds"] = 0.0
+    return row
+
+
+def _per_cycle_of_runs(rbs: list[dict], rcs: list[dict]) -> None:
+    """Per-cycle speed-up of every run of the study, from the rows' own timings.
 
     Each row times its own simulation (``wall_seconds`` + ``verify_seconds``), so this is the
     per-cycle speed-up over the study's own seeds, caps and workers, the first runs of each worker
-    (which compile or load the kernels) included.
+    (which compile or load the kernels) included. Each run's seconds are the median over the
+    repeats, so that one repeat in a slow phase of the machine does not decide the figure.
     """
+    keys = set(rbs[0]) & set(rcs[0])
+    rb = {k: r for k in keys if (r := _median_row(rbs, k)) is not None}
+    rc = {k: r for k in keys if (r := _median_row(rcs, k)) is not None}
     pairs = {}
     for key in sorted(set(rb) & set(rc)):
         b, c = _run_us(rb[key]), _run_us(rc[key])
@@ -572,8 +588,8 @@ def _per_cycle_of_runs(rb: dict, rc: dict) -> None:
     if not pairs:
         print("per-cycle speed-up of the study's runs: the rows carry no timings")
         return
-    print(f"per-cycle speed-up of the study's runs (each row's wall_seconds + verify_seconds per cycle, "
-          f"{len(pairs)} runs in both trees; median [min, max]):")
+    print(f"per-cycle speed-up of the study's runs (each row's wall_seconds + verify_seconds per cycle, the median "
+          f"over {len(rbs)} and {len(rcs)} repeats; {len(pairs)} runs in both trees; median [min, max]):")
     groups = {"all": list(pairs.values())}
     seconds = {"all": [0.0, 0.0]}
     for key, v in pairs.items():
