@@ -201,15 +201,23 @@ def browser():
         b.close()
 
 
-@pytest.fixture(scope="module")
-def page(browser, run_dir):
+def _open_page(browser, run_dir, log: dict | None = None):
+    """The run's replay page in a new tab, once it says it is ready; ``log`` collects its console
+    errors and requests."""
     pg = browser.new_page(viewport={"width": 1200, "height": 800})
-    log = {"errors": [], "requests": []}
-    pg.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
-    pg.on("pageerror", lambda e: log["errors"].append(str(e)))
-    pg.on("request", lambda r: log["requests"].append(r.url))
+    if log is not None:
+        pg.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
+        pg.on("pageerror", lambda e: log["errors"].append(str(e)))
+        pg.on("request", lambda r: log["requests"].append(r.url))
     pg.goto((run_dir / "replay.html").as_uri())
     pg.wait_for_function("() => window.safestopReplay && window.safestopReplay.ready", timeout=20_000)
+    return pg
+
+
+@pytest.fixture(scope="module")
+def page(browser, run_dir):
+    log = {"errors": [], "requests": []}
+    pg = _open_page(browser, run_dir, log)
     pg.log = log
     yield pg
     pg.close()
@@ -239,25 +247,24 @@ def test_page_loads_from_a_file_url_with_no_console_error_and_no_network_request
     assert page.log["requests"] == [(run_dir / "replay.html").as_uri()]
 
 
-def _drawn_fraction(px: np.ndarray) -> np.ndarray:
+def _drawn(px: np.ndarray) -> np.ndarray:
+    """Which pixels differ from the scene's background."""
     background = np.array([0xF4, 0xF5, 0xF7])
     return np.abs(px - background).sum(axis=2) > 30
 
 
 def test_the_3d_canvas_draws_non_blank_pixels(page):
     px = _canvas_pixels(page)
-    drawn = _drawn_fraction(px)
+    drawn = _drawn(px)
     state = page.evaluate("({frames: safestopReplay.framesDrawn, losses: safestopReplay.contextLosses})")
     assert drawn.mean() > 0.05, state
     assert len(np.unique(px.reshape(-1, 3)[drawn.ravel()], axis=0)) > 100  # shaded geometry, not one flat fill
 
 
 def test_the_scene_is_drawn_again_after_the_webgl_context_is_lost_and_restored(browser, run_dir):
-    pg = browser.new_page(viewport={"width": 1200, "height": 800})
+    pg = _open_page(browser, run_dir)
     try:
-        pg.goto((run_dir / "replay.html").as_uri())
-        pg.wait_for_function("() => window.safestopReplay && window.safestopReplay.ready", timeout=20_000)
-        before = _drawn_fraction(_canvas_pixels(pg)).mean()
+        before = _drawn(_canvas_pixels(pg)).mean()
         frames = pg.evaluate("""() => {
             const ext = document.querySelector("#view canvas").getContext("webgl2").getExtension("WEBGL_lose_context");
             window.__lose = ext;
@@ -266,7 +273,7 @@ def test_the_scene_is_drawn_again_after_the_webgl_context_is_lost_and_restored(b
         pg.wait_for_function("() => safestopReplay.contextLosses === 1")
         pg.evaluate("() => window.__lose.restoreContext()")
         pg.wait_for_function(f"() => safestopReplay.framesDrawn > {frames}", timeout=10_000)
-        after = _drawn_fraction(_canvas_pixels(pg)).mean()
+        after = _drawn(_canvas_pixels(pg)).mean()
         assert before > 0.05 and abs(after - before) < 0.01
     finally:
         pg.close()
