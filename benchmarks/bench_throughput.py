@@ -549,24 +549,19 @@ def _run_seconds(row: dict) -> float:
     return float(row["wall_seconds"]) + float(row.get("verify_seconds", 0.0))
 
 
-def _run_us(row: dict) -> float | None:
-    """Wall time per simulated cycle of one study row [us] (:func:`_run_seconds` per cycle)."""
-    try:
-        return _run_seconds(row) / int(row["cycles"]) * 1e6
-    except (KeyError, TypeError, ValueError, ZeroDivisionError):
-        return None
-
-
-def _median_row(rows: list[dict], key: tuple) -> dict | None:
-    """One run's row with its seconds the median over the repeats that have it (the other
-    columns from the first: a tree's results are the same in every repeat)."""
-    have = [r[key] for r in rows if key in r and _run_us(r[key]) is not None]
-    if not have:
-        return None
-    row = dict(have[0])
-    row["wall_seconds"] = statistics.median(_run_seconds(r) for r in have)
-    row["verify_seconds"] = 0.0
-    return row
+def _run_times(repeats: list[dict]) -> dict[tuple, tuple[float, int]]:
+    """(seconds, cycles) of every timed run of a tree: the seconds the median over the repeats
+    that timed it (a tree's cycles are the same in every repeat), the cycles the first's."""
+    times = {}
+    for key, row in repeats[0].items():
+        try:
+            cycles = int(row["cycles"])
+            seconds = [_run_seconds(r[key]) for r in repeats if key in r]
+        except (KeyError, TypeError, ValueError):
+            continue
+        if cycles > 0:
+            times[key] = (statistics.median(seconds), cycles)
+    return times
 
 
 def _per_cycle_of_runs(rbs: list[dict], rcs: list[dict]) -> None:
@@ -577,48 +572,39 @@ def _per_cycle_of_runs(rbs: list[dict], rcs: list[dict]) -> None:
     (which compile or load the kernels) included. Each run's seconds are the median over the
     repeats, so that one repeat in a slow phase of the machine does not decide the figure.
     """
-    keys = set(rbs[0]) & set(rcs[0])
-    rb = {k: r for k in keys if (r := _median_row(rbs, k)) is not None}
-    rc = {k: r for k in keys if (r := _median_row(rcs, k)) is not None}
-    pairs = {}
-    for key in sorted(set(rb) & set(rc)):
-        b, c = _run_us(rb[key]), _run_us(rc[key])
-        if b is not None and c is not None and c > 0:
-            pairs[key] = (b, c)
-    if not pairs:
+    tb, tc = _run_times(rbs), _run_times(rcs)
+    keys = sorted(k for k in set(tb) & set(tc) if tc[k][0] > 0)
+    if not keys:
         print("per-cycle speed-up of the study's runs: the rows carry no timings")
         return
     print(f"per-cycle speed-up of the study's runs (each row's wall_seconds + verify_seconds per cycle, the median "
-          f"over {len(rbs)} and {len(rcs)} repeats; {len(pairs)} runs in both trees; median [min, max]):")
-    groups = {"all": list(pairs.values())}
-    seconds = {"all": [0.0, 0.0]}
-    for key, v in pairs.items():
-        name = f"{key[1]} {key[2]}"
-        groups.setdefault(name, []).append(v)
-        # The runs' own seconds, for the share of the study each group takes.
-        for name_ in (name, "all"):
-            acc = seconds.setdefault(name_, [0.0, 0.0])
-            acc[0] += _run_seconds(rb[key])
-            acc[1] += _run_seconds(rc[key])
-    all_b, all_c = seconds["all"]
-    for name, vs in groups.items():
+          f"over {len(rbs)} and {len(rcs)} repeats; {len(keys)} runs in both trees; median [min, max]):")
+    # Per group (all runs, then each approach and set) and per seed: the runs' us per cycle, and
+    # their seconds and cycles summed in each tree.
+    groups: dict[str, list] = {}
+    per_seed: dict[int, list[float]] = {}
+    for key in keys:
+        (sb, nb), (sc, nc) = tb[key], tc[key]
+        for acc in (groups.setdefault("all", [[], 0.0, 0.0]), groups.setdefault(f"{key[1]} {key[2]}", [[], 0.0, 0.0])):
+            acc[0].append((sb / nb * 1e6, sc / nc * 1e6))
+            acc[1] += sb
+            acc[2] += sc
+        seed = per_seed.setdefault(key[0], [0.0, 0, 0.0, 0])
+        seed[0] += sb
+        seed[1] += nb
+        seed[2] += sc
+        seed[3] += nc
+    _, all_b, all_c = groups["all"]
+    for name, (vs, sb, sc) in groups.items():
         ratios = sorted(b / c for b, c in vs)
         total = sum(b for b, _ in vs) / sum(c for _, c in vs)
-        sb, sc = seconds[name]
         print(f"  {name:26s} {len(vs):4d} runs: {statistics.median(b for b, _ in vs):8.1f} -> "
               f"{statistics.median(c for _, c in vs):7.1f} us/cycle, speed-up {statistics.median(ratios):5.2f}x "
               f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x; "
               f"{sb:7.1f} -> {sc:6.1f} run-s ({100 * sb / all_b:3.0f} % -> {100 * sc / all_c:3.0f} % of the study)")
     # The issue's reading, "per simulated cycle, median over the study's seeds": each seed's runs
     # together, their seconds over their cycles in each tree.
-    per_seed: dict[int, list[float]] = {}
-    for key in pairs:
-        acc = per_seed.setdefault(key[0], [0.0, 0.0, 0.0, 0.0])
-        acc[0] += _run_seconds(rb[key])
-        acc[1] += int(rb[key]["cycles"])
-        acc[2] += _run_seconds(rc[key])
-        acc[3] += int(rc[key]["cycles"])
-    seed_ratios = sorted((sb / nb) / (sc / nc) for sb, nb, sc, nc in per_seed.values() if sc > 0)
+    seed_ratios = sorted((sb / nb) / (sc / nc) for sb, nb, sc, nc in per_seed.values())
     print(f"  per seed (the seed's runs together, seconds per cycle), {len(seed_ratios)} seeds: median speed-up "
           f"{statistics.median(seed_ratios):.2f}x [{seed_ratios[0]:.2f}, {seed_ratios[-1]:.2f}]")
 
