@@ -120,3 +120,50 @@ def test_replays_re_simulated_in_parallel_processes_are_the_same(study, tmp_path
                                             (study / "index.html").read_text())))
     for href in replays:
         assert _replay_data(tmp_path / href) == _replay_data(study / href)
+
+
+def test_replays_in_the_study_s_own_pool_are_the_same_and_leave_it_open(study, tmp_path):
+    from concurrent.futures import ProcessPoolExecutor
+
+    from safestop.config import parse_config
+    from safestop.study.index_page import start_replays
+    from safestop.study.runner import run_study
+
+    cfg = parse_config(small_config())
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        # The study and its replays in one pool, as ``safestop study`` and ``reproduce`` run them.
+        rows = run_study(cfg, tmp_path, workers=2, progress=False, executor=pool)
+        stored = [json.loads(line) for line in (study / "simulations.jsonl").read_text().splitlines()]
+        assert {(r["seed"], r["approach"]): (r["r_stops"], r["rms_t_s"]) for r in rows} == {
+            (r["seed"], r["approach"]): (r["r_stops"], r["rms_t_s"]) for r in stored}
+        pages = start_replays(rows, tmp_path, cfg, workers=2, progress=False, executor=pool).result()
+        assert pages and all(page is not None and not diffs for page, diffs in pages.values())
+        # The pool is the caller's: still open after the replays.
+        assert pool.submit(math.sqrt, 4.0).result() == 2.0
+    for page, _ in pages.values():
+        assert _replay_data(page) == _replay_data(study / page.relative_to(tmp_path))
+
+
+def test_replays_start_with_the_longest_run(tmp_path):
+    from concurrent.futures import Future
+
+    from safestop.config import parse_config
+    from safestop.study.index_page import PendingReplays
+
+    class Recorder:
+        """An executor that records what is submitted, in order, and runs nothing."""
+
+        def __init__(self):
+            self.rows = []
+
+        def submit(self, fn, cfg_json, row, folder):
+            self.rows.append(row)
+            f = Future()
+            f.set_result((None, [], 0.0))
+            return f
+
+    rows = [{"seed": s, "approach": "quintic", "constraints": "paper", "solver": "exact", "cycles": c}
+            for s, c in ((1, 300), (2, 12000), (3, 4500), (4, 120001))]
+    ex = Recorder()
+    PendingReplays(parse_config(small_config()), rows, tmp_path, workers=2, progress=False, executor=ex).result()
+    assert [r["cycles"] for r in ex.rows] == [120001, 12000, 4500, 300]

@@ -146,7 +146,10 @@ def _write_reports(rows: list[dict], out: Path, cfg, solver: str) -> list[Path]:
 
 
 def _study(cfg, args, label: str) -> int:
+    import contextlib
+    import os
     import time
+    from concurrent.futures import ProcessPoolExecutor
 
     from safestop.study.runner import run_study
 
@@ -154,20 +157,26 @@ def _study(cfg, args, label: str) -> int:
     solver = args.solver or cfg.stop.solver
     if args.scheduler is None and args.workers is not None and args.workers < 1:
         raise SystemExit(f"safestop {label}: --workers must be >= 1, got {args.workers}")
-    t0 = time.perf_counter()
-    rows = run_study(cfg, out, solver=solver, workers=args.workers, scheduler=args.scheduler,
-                     progress=not args.no_progress, example_seed=cfg.study.first_seed)
-    wall = time.perf_counter() - t0
     from safestop.study.index_page import start_replays, write_index
 
-    # The study page's re-simulations run in worker processes while the tables and figures
-    # are drawn here.
-    pending = start_replays(rows, out, cfg, workers=args.workers, progress=not args.no_progress)
-    try:
-        written = _write_reports(rows, out, cfg, solver)
-        written.append(write_index(rows, out, cfg, solver, pending=pending, progress=not args.no_progress))
-    finally:
-        pending.close()
+    workers = args.workers or os.cpu_count() or 1
+    with contextlib.ExitStack() as stack:
+        # One process pool for the study and the study page's re-simulations after it: its
+        # workers have loaded the kernels and built the trajectories by then.
+        pool = None
+        if args.scheduler is None and workers > 1:
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+        t0 = time.perf_counter()
+        rows = run_study(cfg, out, solver=solver, workers=workers, scheduler=args.scheduler,
+                         progress=not args.no_progress, example_seed=cfg.study.first_seed, executor=pool)
+        wall = time.perf_counter() - t0
+        # The re-simulations run in the workers while the tables and figures are drawn here.
+        pending = start_replays(rows, out, cfg, workers=workers, progress=not args.no_progress, executor=pool)
+        try:
+            written = _write_reports(rows, out, cfg, solver)
+            written.append(write_index(rows, out, cfg, solver, pending=pending, progress=not args.no_progress))
+        finally:
+            pending.close()
     print(f"safestop {label}: {len(rows)} simulations ({solver} solver) in {wall:.0f} s; wrote into {out}:")
     for w in written:
         print(f"  {w.name}")

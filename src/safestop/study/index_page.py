@@ -16,7 +16,7 @@ import math
 import os
 import re
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -150,20 +150,30 @@ class PendingReplays:
         in :meth:`result`.
     progress
         Print a line per re-simulation.
+    executor
+        A process pool to re-simulate in (the study's, whose workers have loaded the kernels
+        and built the trajectories), instead of a new one of ``workers`` processes; the caller
+        shuts it down.
     """
 
     def __init__(self, cfg: Config, rows: list[dict], folder: Path, workers: int | None = None,
-                 progress: bool = True) -> None:
+                 progress: bool = True, executor: Executor | None = None) -> None:
         cfg_json = json.dumps(cfg.model_dump(mode="json"), sort_keys=True)
-        self.rows = rows
+        # The longest runs first, so that the last re-simulation to start is a short one.
+        self.rows = sorted(rows, key=lambda r: -int(r.get("cycles", 0) or 0))
         self.progress = progress
-        self._jobs = [(cfg_json, row, str(folder / _slug(row))) for row in rows]
+        self._jobs = [(cfg_json, row, str(folder / _slug(row))) for row in self.rows]
         n = min(len(self._jobs), workers or os.cpu_count() or 1)
         self._pool = None
+        self._own_pool = False
         self._futures = []
-        if n > 1:
+        if executor is not None and self._jobs:
+            self._pool = executor
+            self._futures = [executor.submit(_replay_one, *job) for job in self._jobs]
+        elif n > 1:
             # Submitted from this thread before any other work: the workers fork now.
             self._pool = ProcessPoolExecutor(max_workers=n)
+            self._own_pool = True
             self._futures = [self._pool.submit(_replay_one, *job) for job in self._jobs]
 
     def result(self) -> dict[tuple, tuple[Path | None, list[str]]]:
@@ -183,9 +193,14 @@ class PendingReplays:
         return out
 
     def close(self) -> None:
-        """Stop the workers (a re-simulation not started is cancelled)."""
+        """Stop the workers (a re-simulation not started is cancelled); a pool the caller
+        gave stays open."""
         if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
+            if self._own_pool:
+                self._pool.shutdown(cancel_futures=True)
+            else:
+                for f in self._futures:
+                    f.cancel()
             self._pool = None
 
 
@@ -199,10 +214,12 @@ def replay_rows(rows: list[dict], max_replays: int = 4) -> list[dict]:
 
 
 def start_replays(rows: list[dict], out: str | Path, cfg: Config, *, max_replays: int = 4,
-                  workers: int | None = None, progress: bool = True) -> PendingReplays:
+                  workers: int | None = None, progress: bool = True,
+                  executor: Executor | None = None) -> PendingReplays:
     """Start re-simulating the study's runs worth a look into ``out/replays``, for
-    :func:`write_index`; the caller may write its other reports meanwhile."""
-    return PendingReplays(cfg, replay_rows(rows, max_replays), Path(out) / REPLAY_DIR, workers, progress)
+    :func:`write_index`; the caller may write its other reports meanwhile (``executor``: the
+    study's process pool, see :class:`PendingReplays`)."""
+    return PendingReplays(cfg, replay_rows(rows, max_replays), Path(out) / REPLAY_DIR, workers, progress, executor)
 
 
 # --- the two Markdown constructs report.py writes: a caption paragraph and a pipe table ---

@@ -10,12 +10,13 @@ same study gives the same table however it is scheduled.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import warnings
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -170,7 +171,8 @@ def _append(path: Path, row: dict) -> None:
 
 def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
-              on_row: Callable[[dict], None] | None = None, example_seed: int | None = None) -> list[dict]:
+              on_row: Callable[[dict], None] | None = None, example_seed: int | None = None,
+              executor: Executor | None = None) -> list[dict]:
     """Run (or finish) the study of ``cfg`` into ``out_dir``; returns all its rows.
 
     Parameters
@@ -191,6 +193,11 @@ def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, wo
         Called with every row as it is stored.
     example_seed
         Record the runs of this seed (series and Fig. 2) into ``out_dir/example``.
+    executor
+        A process pool of ``workers`` processes to run the simulations in, instead of a new
+        one that closes with the study: its workers keep the kernels they loaded and the
+        trajectories they built, for the work that comes after (``safestop reproduce``'s
+        replays). The caller shuts it down. Ignored with ``scheduler`` or one worker.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -230,15 +237,17 @@ def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, wo
             for t, ex in jobs.items():
                 finished(run_task(cfg_json, t, ex))
         else:
-            _run_local(cfg_json, jobs, workers or os.cpu_count() or 1, finished)
+            _run_local(cfg_json, jobs, workers or os.cpu_count() or 1, finished, executor)
     finally:
         if bar is not None:
             bar.close()
     return [done[t.key] for t in wanted if t.key in done]
 
 
-def _run_local(cfg_json: str, jobs: dict[Task, str | None], workers: int, finished) -> None:
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+def _run_local(cfg_json: str, jobs: dict[Task, str | None], workers: int, finished,
+               executor: Executor | None = None) -> None:
+    with contextlib.ExitStack() as stack:
+        pool = executor if executor is not None else stack.enter_context(ProcessPoolExecutor(max_workers=workers))
         if workers >= 2 and jobs:
             # First-run compilation, split: two workers compile halves of the kernels side by
             # side (loaded from the cache when it is warm), instead of every worker all of them.
