@@ -120,7 +120,8 @@ def verify_stop(robot: RobotModel, stop: Stop, constraints: ConstraintSet, path:
     n = max(2, int(np.ceil(stop.t_s / resolution)) + 1)
     t = stop.t_start + np.linspace(0.0, stop.t_s, n)
     q, qd, qdd, sign = stop.dense_state(t)
-    data = robot.create_data()
+    # Pinocchio's workspace, only for the reference path (the compiled chain needs none).
+    data = robot.create_data() if chain is None else None
     if chain is not None:
         # Compiled RNEA, tested against Pinocchio to 1e-9 (tests/test_chain_kernels.py).
         tau = chain.rnea(np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd),
