@@ -1,7 +1,8 @@
 """Throughput of today's code beside a baseline commit, measured side by side in one run.
 
     python benchmarks/bench_throughput.py [cycle] [--baseline fbe2557] [--seeds 0 1 2 3 4 5]
-                                          [--time-cap 30] [--repeats 3] [--candidate-env KEY=VALUE]
+                                          [--time-cap 30] [--repeats 3] [--concurrent]
+                                          [--candidate-env KEY=VALUE]
     python benchmarks/bench_throughput.py update [--cycles 20000] [--approach path_consistent]
                                           [--constraints paper] [--repeats 3]
     python benchmarks/bench_throughput.py reproduce --reproduce-args "--n 2 --workers 1" [--repeats 1]
@@ -31,7 +32,11 @@ cycle (default)
     subprocess per tree runs the first seed with an empty kernel cache: its extra wall time over
     the steady runs is the compile / first-call cost, reported apart. The summary metrics (r_stops,
     t_time, rms_t_s to 1e-9 relative, contacts) of both trees are compared run by run: a speed-up
-    that changes results shows.
+    that changes results shows. With ``--concurrent`` the two trees' workers run at the same time,
+    one per CPU (swapped every seed and repeat), instead of one after the other: this VM's speed
+    phases, which last minutes and move a tree's time by 20-35 %, then hit both alike. The faster
+    tree runs the seed again until the slower one has finished it, and each run's time is the
+    median over those passes. Both CPUs are busy, as in a study with two workers.
 update
     The online supervisor as a user's control loop calls it: ``safestop.make_supervisor`` (the
     library's safe defaults), one ``Supervisor.update`` per cycle from Python, fed the default
@@ -147,17 +152,28 @@ def _worker_cycle(spec: dict) -> dict:
                 one(sample, pd, approach, cs, 0.3)
         warmup = time.perf_counter() - t0
     runs = []
-    for seed in spec["seeds"]:
-        sample = gen.sample(seed)
-        t0 = time.perf_counter()
-        pd = PathDynamics(robot, sample.path) if PathDynamics else None
-        t_pd = time.perf_counter() - t0
-        for cs in SETS:  # the study's order: seed, constraint set, approach
-            for approach in APPROACHES:
-                wall, s = one(sample, pd, approach, cs, spec["time_cap"])
-                runs.append({"seed": seed, "approach": approach, "constraints": cs, "cycles": int(s["cycles"]),
-                             "wall": wall, "loop_wall": s.get("wall_seconds"), "pd_wall": t_pd,
-                             "metrics": {k: s.get(k) for k in COMPARED}})
+    pass_files = spec.get("pass_files")
+    n_pass = 0
+    while True:
+        for seed in spec["seeds"]:
+            sample = gen.sample(seed)
+            t0 = time.perf_counter()
+            pd = PathDynamics(robot, sample.path) if PathDynamics else None
+            t_pd = time.perf_counter() - t0
+            for cs in SETS:  # the study's order: seed, constraint set, approach
+                for approach in APPROACHES:
+                    wall, s = one(sample, pd, approach, cs, spec["time_cap"])
+                    runs.append({"seed": seed, "approach": approach, "constraints": cs, "cycles": int(s["cycles"]),
+                                 "wall": wall, "loop_wall": s.get("wall_seconds"), "pd_wall": t_pd,
+                                 "metrics": {k: s.get(k) for k in COMPARED}, "pass": n_pass})
+        n_pass += 1
+        # --concurrent: run the seeds again until the other tree's worker, running beside this
+        # one, has finished its first pass too.
+        if pass_files is None:
+            break
+        Path(spec["pass_file"]).write_text(str(n_pass))
+        if all(Path(f).exists() for f in pass_files):
+            break
     return {"import": t_import, "warmup": warmup, "runs": runs}
 
 
@@ -299,6 +315,29 @@ def _run_worker(tree: Tree, spec: dict) -> dict:
     return json.loads(lines[-1][len(MARK):])
 
 
+def _run_concurrent(trees: list[Tree], spec: dict, work: Path, flip: bool) -> list[dict]:
+    """Both trees' workers at once, one per CPU (CPUs 0 and 1, swapped with ``flip``), so that
+    the machine's speed phases hit both alike. Each runs the seeds; the faster one runs them
+    again until the slower one has finished its first pass."""
+    stamp = time.monotonic_ns()
+    passes = [str(work / f"pass-{stamp}-{tree.label}") for tree in trees]
+    procs = []
+    for i, tree in enumerate(trees):
+        sp = {**spec, "tree": str(tree.path), "cpu": (i + int(flip)) % 2, "pass_file": passes[i],
+              "pass_files": passes}
+        procs.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(sp)],
+                                      env=tree.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+    outs = []
+    for tree, proc in zip(trees, procs):
+        stdout, stderr = proc.communicate()
+        lines = [ln for ln in stdout.splitlines() if ln.startswith(MARK)]
+        if proc.returncode != 0 or not lines:
+            tail = "\n".join(stderr.strip().splitlines()[-20:])
+            raise SystemExit(f"bench_throughput: worker of {tree.label} failed (rc {proc.returncode}):\n{tail}")
+        outs.append(json.loads(lines[-1][len(MARK):]))
+    return outs
+
+
 def _order(trees: list[Tree], r: int) -> list[Tree]:
     """A B in even repeats, B A in odd ones, so neither tree always goes first."""
     return trees if r % 2 == 0 else trees[::-1]
@@ -329,7 +368,7 @@ def _fmt(a, b) -> str:
     return f"{a} vs {b}"
 
 
-def mode_cycle(args, trees: list[Tree]) -> None:
+def mode_cycle(args, trees: list[Tree], work: Path) -> None:
     seeds = list(args.seeds)
     print(f"mode cycle: seeds {seeds}, approaches {', '.join(APPROACHES)}, sets {', '.join(SETS)}, "
           f"{args.repeats} repeat(s)")
@@ -348,13 +387,19 @@ def mode_cycle(args, trees: list[Tree]) -> None:
     procs: dict[str, list[dict]] = {t.label: [] for t in trees}
     for r in range(args.repeats):
         for i, seed in enumerate(seeds):
-            for tree in _order(trees, r + i):
-                out = _run_worker(tree, {"mode": "cycle", "seeds": [seed], "time_cap": args.time_cap, "warmup": True})
+            spec = {"mode": "cycle", "seeds": [seed], "time_cap": args.time_cap, "warmup": True}
+            if args.concurrent:
+                pairs = list(zip(trees, _run_concurrent(trees, spec, work, (r + i) % 2 == 1)))
+            else:
+                pairs = [(tree, _run_worker(tree, spec)) for tree in _order(trees, r + i)]
+            for tree, out in pairs:
                 procs[tree.label].append(out)
                 for run in out["runs"]:
                     runs[tree.label].append({**run, "repeat": r})
+                n_pass = 1 + max(x.get("pass", 0) for x in out["runs"])
                 print(f"  repeat {r + 1}/{args.repeats} seed {seed} {tree.label}: "
-                      f"{sum(x['wall'] for x in out['runs']):.2f} s", file=sys.stderr, flush=True)
+                      f"{sum(x['wall'] for x in out['runs']) / n_pass:.2f} s per pass, {n_pass} pass(es)",
+                      file=sys.stderr, flush=True)
 
     def key(run: dict) -> tuple:
         return (run["seed"], run["approach"], run["constraints"])
@@ -379,8 +424,11 @@ def mode_cycle(args, trees: list[Tree]) -> None:
     mismatches: list[str] = []
     for k in sorted(by[base], key=lambda k: (APPROACHES.index(k[1]), SETS.index(k[2]), k[0])):
         b, c = by[base][k], by[cand].get(k, [])
-        for rb, rc in zip(sorted(b, key=lambda x: x["repeat"]), sorted(c, key=lambda x: x["repeat"])):
-            pair_ratios.append(us(rb) / us(rc))
+        # Paired by repeat: each tree's median over its passes of that repeat (one pass, unless
+        # --concurrent ran the faster tree's seeds more than once).
+        for r in sorted({x["repeat"] for x in b} & {x["repeat"] for x in c}):
+            pair_ratios.append(statistics.median(us(x) for x in b if x["repeat"] == r)
+                               / statistics.median(us(x) for x in c if x["repeat"] == r))
         diffs = [m for m in COMPARED for rb in b for rc in c if not _same(rb["metrics"][m], rc["metrics"][m])]
         # Each tree must also repeat itself exactly.
         diffs += [f"{m} ({lab} not repeatable)" for lab, rs in ((base, b), (cand, c)) for m in COMPARED
@@ -406,13 +454,25 @@ def mode_cycle(args, trees: list[Tree]) -> None:
             print(f"{approach:16s} {cs:6s} {mb:13.1f} {_spread(sel[base]):6.1f}% {mc:13.1f} "
                   f"{_spread(sel[cand]):6.1f}% {mb / mc:7.2f}x")
     print("(spread: (max - min) / median over all seeds and repeats of the cell, so it mixes seeds)")
-    wb, wc = sum(x["wall"] for x in runs[base]), sum(x["wall"] for x in runs[cand])
+    # Total wall over the runs, each run's median over its repeats and passes.
+    wb, wc = (sum(statistics.median(x["wall"] for x in rs) for rs in by[lab].values()) for lab in (base, cand))
     print()
     print(f"overall: median per-run speed-up {statistics.median(pair_ratios):.2f}x "
           f"(min {min(pair_ratios):.2f}x, max {max(pair_ratios):.2f}x, {len(pair_ratios)} runs paired by repeat); "
           f"total-wall speed-up {wb / wc:.2f}x ({wb:.1f} s baseline / {wc:.1f} s candidate)")
     pdb = statistics.median(x["pd_wall"] for x in runs[base])
     pdc = statistics.median(x["pd_wall"] for x in runs[cand])
+    # The issue's reading: per seed, its runs together (seconds over cycles), then the median.
+    seed_ratios = []
+    for seed in seeds:
+        keys = [k for k in by[base] if k[0] == seed and k in by[cand]]
+        sec = {lab: sum(statistics.median(x["wall"] for x in by[lab][k]) for k in keys) for lab in (base, cand)}
+        cyc = {lab: sum(by[lab][k][0]["cycles"] for k in keys) for lab in (base, cand)}
+        if keys and sec[cand] > 0:
+            seed_ratios.append((sec[base] / cyc[base]) / (sec[cand] / cyc[cand]))
+    if seed_ratios:
+        print(f"per seed (the seed's runs together, seconds per cycle), {len(seed_ratios)} seeds: median speed-up "
+              f"{statistics.median(seed_ratios):.2f}x (min {min(seed_ratios):.2f}x, max {max(seed_ratios):.2f}x)")
     print(f"per-path setup (PathDynamics, once per seed, not in us/cycle): {pdb * 1e3:.1f} ms baseline, "
           f"{pdc * 1e3:.1f} ms candidate ({pdb / pdc:.2f}x)")
     print("first call / compilation (first seed, empty kernel cache; extra wall over the steady runs):")
@@ -623,6 +683,8 @@ def _describe_candidate(path: Path) -> str:
 def main() -> None:
     if len(sys.argv) > 2 and sys.argv[1] == "--worker":
         spec = json.loads(sys.argv[2])
+        if spec.get("cpu") is not None:
+            os.sched_setaffinity(0, {int(spec["cpu"])})
         out = (_worker_cycle if spec["mode"] == "cycle" else _worker_update)(spec)
         print(MARK + json.dumps(out), flush=True)
         return
@@ -635,6 +697,8 @@ def main() -> None:
     ap.add_argument("--candidate-env", action="append", default=[], metavar="KEY=VALUE",
                     help="environment variable for the candidate's processes only (repeatable)")
     ap.add_argument("--repeats", type=int, default=3, help="measurements per tree, alternating (default 3)")
+    ap.add_argument("--concurrent", action="store_true",
+                    help="cycle mode: run both trees at once, one per CPU, instead of one after the other")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
     ap.add_argument("--time-cap", type=float, default=30.0, help="simulated seconds per run, cycle mode (default 30)")
     ap.add_argument("--cycles", type=int, default=20000, help="update calls per pass, update mode (default 20000)")
@@ -673,7 +737,7 @@ def main() -> None:
         print(f"candidate: {trees[1].desc}" + (f", env {cand_env}" if cand_env else ""))
         print(f"{machine_line()}; only the ratios mean anything across machines")
         if args.mode == "cycle":
-            mode_cycle(args, trees)
+            mode_cycle(args, trees, work)
         elif args.mode == "update":
             mode_update(args, trees)
         else:
