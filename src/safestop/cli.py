@@ -160,12 +160,10 @@ def _study(cfg, args, label: str) -> int:
     from safestop.study.index_page import start_replays, write_index
 
     workers = args.workers or os.cpu_count() or 1
-    with contextlib.ExitStack() as stack:
-        # One process pool for the study and the study page's re-simulations after it: its
-        # workers have loaded the kernels and built the trajectories by then.
-        pool = None
-        if args.scheduler is None and workers > 1:
-            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+    # One process pool for the study and the study page's re-simulations after it: its workers
+    # have loaded the kernels and built the trajectories by then.
+    local = args.scheduler is None and workers > 1
+    with ProcessPoolExecutor(max_workers=workers) if local else contextlib.nullcontext() as pool:
         t0 = time.perf_counter()
         rows = run_study(cfg, out, solver=solver, workers=workers, scheduler=args.scheduler,
                          progress=not args.no_progress, example_seed=cfg.study.first_seed, executor=pool)

@@ -164,25 +164,19 @@ class PendingReplays:
         self.progress = progress
         self._jobs = [(cfg_json, row, str(folder / _slug(row))) for row in self.rows]
         n = min(len(self._jobs), workers or os.cpu_count() or 1)
-        self._pool = None
-        self._own_pool = False
-        self._futures = []
-        if executor is not None and self._jobs:
-            self._pool = executor
-            self._futures = [executor.submit(_replay_one, *job) for job in self._jobs]
-        elif n > 1:
+        self._own_pool = None  # a pool made here, shut down by close()
+        if executor is None and n > 1:
             # Submitted from this thread before any other work: the workers fork now.
-            self._pool = ProcessPoolExecutor(max_workers=n)
-            self._own_pool = True
-            self._futures = [self._pool.submit(_replay_one, *job) for job in self._jobs]
+            executor = self._own_pool = ProcessPoolExecutor(max_workers=n)
+        self._futures = [executor.submit(_replay_one, *job) for job in self._jobs] if executor is not None else []
 
     def result(self) -> dict[tuple, tuple[Path | None, list[str]]]:
         """(page, differences) of every run, by :func:`_key` of its row."""
         try:
-            if self._pool is None:
-                results = [_replay_one(*job) for job in self._jobs]
-            else:
+            if self._futures:
                 results = [f.result() for f in self._futures]
+            else:
+                results = [_replay_one(*job) for job in self._jobs]
         finally:
             self.close()
         out = {}
@@ -195,13 +189,11 @@ class PendingReplays:
     def close(self) -> None:
         """Stop the workers (a re-simulation not started is cancelled); a pool the caller
         gave stays open."""
-        if self._pool is not None:
-            if self._own_pool:
-                self._pool.shutdown(cancel_futures=True)
-            else:
-                for f in self._futures:
-                    f.cancel()
-            self._pool = None
+        for f in self._futures:
+            f.cancel()
+        if self._own_pool is not None:
+            self._own_pool.shutdown()
+            self._own_pool = None
 
 
 def replay_rows(rows: list[dict], max_replays: int = 4) -> list[dict]:

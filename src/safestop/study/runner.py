@@ -246,8 +246,7 @@ def run_study(cfg: Config, out_dir: str | Path, *, solver: str | None = None, wo
 
 def _run_local(cfg_json: str, jobs: dict[Task, str | None], workers: int, finished,
                executor: Executor | None = None) -> None:
-    with contextlib.ExitStack() as stack:
-        pool = executor if executor is not None else stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+    with contextlib.nullcontext(executor) if executor is not None else ProcessPoolExecutor(max_workers=workers) as pool:
         if workers >= 2 and jobs:
             # First-run compilation, split: two workers compile halves of the kernels side by
             # side (loaded from the cache when it is warm), instead of every worker all of them.
