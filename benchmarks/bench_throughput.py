@@ -308,10 +308,15 @@ def _run_worker(tree: Tree, spec: dict) -> dict:
     spec = {**spec, "tree": str(tree.path)}
     proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(spec)],
                           env=tree.env, capture_output=True, text=True)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(MARK)]
-    if proc.returncode != 0 or not lines:
-        tail = "\n".join(proc.stderr.strip().splitlines()[-20:])
-        raise SystemExit(f"bench_throughput: worker of {tree.label} failed (rc {proc.returncode}):\n{tail}")
+    return _worker_output(tree, proc.returncode, proc.stdout, proc.stderr)
+
+
+def _worker_output(tree: Tree, returncode: int, stdout: str, stderr: str) -> dict:
+    """What a worker subprocess printed after :data:`MARK`; its error's tail if it failed."""
+    lines = [ln for ln in stdout.splitlines() if ln.startswith(MARK)]
+    if returncode != 0 or not lines:
+        tail = "\n".join(stderr.strip().splitlines()[-20:])
+        raise SystemExit(f"bench_throughput: worker of {tree.label} failed (rc {returncode}):\n{tail}")
     return json.loads(lines[-1][len(MARK):])
 
 
@@ -329,12 +334,8 @@ def _run_concurrent(trees: list[Tree], spec: dict, work: Path, flip: bool) -> li
                                       env=tree.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     outs = []
     for tree, proc in zip(trees, procs):
-        stdout, stderr = proc.communicate()
-        lines = [ln for ln in stdout.splitlines() if ln.startswith(MARK)]
-        if proc.returncode != 0 or not lines:
-            tail = "\n".join(stderr.strip().splitlines()[-20:])
-            raise SystemExit(f"bench_throughput: worker of {tree.label} failed (rc {proc.returncode}):\n{tail}")
-        outs.append(json.loads(lines[-1][len(MARK):]))
+        stdout, stderr = proc.communicate()  # sets returncode
+        outs.append(_worker_output(tree, proc.returncode, stdout, stderr))
     return outs
 
 
@@ -462,17 +463,9 @@ def mode_cycle(args, trees: list[Tree], work: Path) -> None:
           f"total-wall speed-up {wb / wc:.2f}x ({wb:.1f} s baseline / {wc:.1f} s candidate)")
     pdb = statistics.median(x["pd_wall"] for x in runs[base])
     pdc = statistics.median(x["pd_wall"] for x in runs[cand])
-    # The issue's reading: per seed, its runs together (seconds over cycles), then the median.
-    seed_ratios = []
-    for seed in seeds:
-        keys = [k for k in by[base] if k[0] == seed and k in by[cand]]
-        sec = {lab: sum(statistics.median(x["wall"] for x in by[lab][k]) for k in keys) for lab in (base, cand)}
-        cyc = {lab: sum(by[lab][k][0]["cycles"] for k in keys) for lab in (base, cand)}
-        if keys and sec[cand] > 0:
-            seed_ratios.append((sec[base] / cyc[base]) / (sec[cand] / cyc[cand]))
-    if seed_ratios:
-        print(f"per seed (the seed's runs together, seconds per cycle), {len(seed_ratios)} seeds: median speed-up "
-              f"{statistics.median(seed_ratios):.2f}x (min {min(seed_ratios):.2f}x, max {max(seed_ratios):.2f}x)")
+    tb, tc = ({k: (statistics.median(x["wall"] for x in rs), rs[0]["cycles"]) for k, rs in by[lab].items()}
+              for lab in (base, cand))
+    print(_per_seed_line(tb, tc))
     print(f"per-path setup (PathDynamics, once per seed, not in us/cycle): {pdb * 1e3:.1f} ms baseline, "
           f"{pdc * 1e3:.1f} ms candidate ({pdb / pdc:.2f}x)")
     print("first call / compilation (first seed, empty kernel cache; extra wall over the steady runs):")
@@ -642,18 +635,12 @@ def _per_cycle_of_runs(rbs: list[dict], rcs: list[dict]) -> None:
     # Per group (all runs, then each approach and set) and per seed: the runs' us per cycle, and
     # their seconds and cycles summed in each tree.
     groups: dict[str, list] = {}
-    per_seed: dict[int, list[float]] = {}
     for key in keys:
         (sb, nb), (sc, nc) = tb[key], tc[key]
         for acc in (groups.setdefault("all", [[], 0.0, 0.0]), groups.setdefault(f"{key[1]} {key[2]}", [[], 0.0, 0.0])):
             acc[0].append((sb / nb * 1e6, sc / nc * 1e6))
             acc[1] += sb
             acc[2] += sc
-        seed = per_seed.setdefault(key[0], [0.0, 0, 0.0, 0])
-        seed[0] += sb
-        seed[1] += nb
-        seed[2] += sc
-        seed[3] += nc
     _, all_b, all_c = groups["all"]
     for name, (vs, sb, sc) in groups.items():
         ratios = sorted(b / c for b, c in vs)
@@ -662,11 +649,26 @@ def _per_cycle_of_runs(rbs: list[dict], rcs: list[dict]) -> None:
               f"{statistics.median(c for _, c in vs):7.1f} us/cycle, speed-up {statistics.median(ratios):5.2f}x "
               f"[{ratios[0]:.2f}, {ratios[-1]:.2f}]; by total time {total:.2f}x; "
               f"{sb:7.1f} -> {sc:6.1f} run-s ({100 * sb / all_b:3.0f} % -> {100 * sc / all_c:3.0f} % of the study)")
-    # The issue's reading, "per simulated cycle, median over the study's seeds": each seed's runs
-    # together, their seconds over their cycles in each tree.
-    seed_ratios = sorted((sb / nb) / (sc / nc) for sb, nb, sc, nc in per_seed.values())
-    print(f"  per seed (the seed's runs together, seconds per cycle), {len(seed_ratios)} seeds: median speed-up "
-          f"{statistics.median(seed_ratios):.2f}x [{seed_ratios[0]:.2f}, {seed_ratios[-1]:.2f}]")
+    print("  " + _per_seed_line({k: tb[k] for k in keys}, {k: tc[k] for k in keys}))
+
+
+def _per_seed_line(tb: dict[tuple, tuple[float, int]], tc: dict[tuple, tuple[float, int]]) -> str:
+    """The issue's reading, "per simulated cycle, median over the study's seeds": each seed's runs
+    together, their seconds over their cycles in each tree, from (seconds, cycles) by run key
+    (seed first)."""
+    per_seed: dict[int, list[float]] = {}
+    for key in set(tb) & set(tc):
+        (sb, nb), (sc, nc) = tb[key], tc[key]
+        acc = per_seed.setdefault(key[0], [0.0, 0, 0.0, 0])
+        acc[0] += sb
+        acc[1] += nb
+        acc[2] += sc
+        acc[3] += nc
+    ratios = sorted((sb / nb) / (sc / nc) for sb, nb, sc, nc in per_seed.values() if sc > 0)
+    if not ratios:
+        return "per seed: no timed runs in both trees"
+    return (f"per seed (the seed's runs together, seconds per cycle), {len(ratios)} seeds: median speed-up "
+            f"{statistics.median(ratios):.2f}x [{ratios[0]:.2f}, {ratios[-1]:.2f}]")
 
 
 def _describe_candidate(path: Path) -> str:
