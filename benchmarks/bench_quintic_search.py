@@ -1,7 +1,7 @@
 """Approach (2)'s stop-time search and swept distance, per supervisor state, on captured states.
 
     python benchmarks/bench_quintic_search.py [--seeds 0 1] [--constraints paper franka] [--time-cap 10]
-                                              [--blocks 5 10] [--repeats 3]
+                                              [--blocks 5 10] [--screen] [--repeats 3]
 
 Runs the study's closed loop on the Python cycle (``compiled=False``) for each seed and constraint
 set, capturing the arguments of every quintic search (``QuinticStopProblem.first_feasible``) with
@@ -14,7 +14,9 @@ tests, and the mean swept-distance time. The Python call overhead (about 1-2 us)
 With ``--blocks``, it then replays all captured searches once per block size (instants per
 batched RNEA in a test; the shipped size is ``_quintic_kernel._BLOCK``), alternated over
 ``--repeats`` rounds, checks that every block size gives the same t_s, feasibility, number of tests
-and violation bit for bit, and prints the mean search time of each.
+and violation bit for bit, and prints the mean search time of each. With ``--screen`` as well,
+each block size runs unscreened (every instant with the C library's sine and cosine) and screened
+(the shipped search, ``_quintic_kernel._violation_probed``).
 """
 
 from __future__ import annotations
@@ -79,6 +81,8 @@ def main() -> None:
     ap.add_argument("--time-cap", type=float, default=10.0)
     ap.add_argument("--blocks", type=int, nargs="*", default=[],
                     help="block sizes to compare side by side on the captured searches")
+    ap.add_argument("--screen", action="store_true",
+                    help="compare each block size unscreened and screened (the shipped search screens)")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     print(machine_line())
@@ -108,26 +112,33 @@ def main() -> None:
             print(f"{cset:7s} {state:9s} {len(x):8d} {np.median(x[:, 0]) * 1e6:9.1f} {x[:, 0].mean() * 1e6:8.1f} "
                   f"{x[:, 1].mean():6.1f} {x[:, 2].mean() * 1e6:11.1f}")
         if args.blocks:
-            _compare_blocks(cset, captured, args.blocks, args.repeats)
+            _compare_blocks(cset, captured, args.blocks, args.repeats, [False, True] if args.screen else [True])
 
 
-def _compare_blocks(cset, captured, blocks, repeats) -> None:
-    """Mean search time per block size over all captured searches, alternated; same results checked."""
-    results, times = {}, {b: [] for b in blocks}
-    for b in blocks:
-        qk.first_feasible(captured[0][1], *captured[0][2], block=b)
+def _compare_blocks(cset, captured, blocks, repeats, screens) -> None:
+    """Mean search time per block size (and screening) over all captured searches, alternated;
+    the same results checked against the first variant."""
+    variants = [(b, sc) for b in blocks for sc in screens]
+    results, times = {}, {v: [] for v in variants}
+    for b, sc in variants:
+        qk.first_feasible(captured[0][1], *captured[0][2], block=b, screen=sc)
     for _ in range(repeats):
-        for b in blocks:
+        for b, sc in variants:
             t0 = time.perf_counter()
-            out = [qk.first_feasible(chain, *a, block=b) for _, chain, a in captured]
-            times[b].append((time.perf_counter() - t0) / len(captured))
-            results[b] = out
-    ref = results[blocks[0]]
-    for b in blocks:
-        same = np.array_equal(results[b], ref, equal_nan=True)
-        verdict = "" if b == blocks[0] else (f"; same results as block {blocks[0]}" if same else "; RESULTS DIFFER")
-        print(f"{cset:7s} block {b:3d}: mean {np.median(times[b]) * 1e6:6.2f} us per search (median of "
-              f"{repeats} rounds; {', '.join(f'{t * 1e6:.2f}' for t in times[b])}){verdict}")
+            out = [qk.first_feasible(chain, *a, block=b, screen=sc) for _, chain, a in captured]
+            times[(b, sc)].append((time.perf_counter() - t0) / len(captured))
+            results[(b, sc)] = out
+
+    def name(v):
+        return f"block {v[0]:3d}{' screened' if v[1] else ''}"
+
+    ref = results[variants[0]]
+    for v in variants:
+        same = np.array_equal(results[v], ref, equal_nan=True)
+        verdict = "" if v == variants[0] else (f"; same results as {name(variants[0]).replace('  ', ' ')}" if same
+                                               else "; RESULTS DIFFER")
+        print(f"{cset:7s} {name(v)}: mean {np.median(times[v]) * 1e6:6.2f} us per search (median of "
+              f"{repeats} rounds; {', '.join(f'{t * 1e6:.2f}' for t in times[v])}){verdict}")
 
 
 if __name__ == "__main__":

@@ -425,10 +425,11 @@ def test_the_compiled_quintic_search_equals_the_search_with_every_test_in_full(p
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.02, 0.95), st.floats(0.0, 0.6), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
        st.sampled_from(["paper", "franka"]))
-def test_the_quintic_search_gives_the_same_result_for_every_block_size(path_dynamics, panda, gamma, gd, gdd, rel,
-                                                                       cset):
-    """The instants per batched RNEA are a speed parameter: t_s, feasibility, number of tests
-    and the violation kept are the same bit for bit for any block size."""
+def test_the_quintic_search_gives_the_same_result_for_every_block_size_screened_or_not(path_dynamics, panda, gamma,
+                                                                                      gd, gdd, rel, cset):
+    """The instants per batched RNEA and the screening are speed parameters: t_s, feasibility,
+    number of tests and the violation kept are the same bit for bit for any block size, with the
+    screened tests (vectorised sine and cosine, exact ratios of the candidates) or without."""
     from safestop.stops import _quintic_kernel as qk
     from safestop.stops.quintic import _coarse
 
@@ -438,9 +439,11 @@ def test_the_quintic_search_gives_the_same_result_for_every_block_size(path_dyna
                              grid, 1e-5)[0]
     for hint in (cold * (1 + rel * 1e-3), cold * (1 + rel), 0.0):
         args = (p.chain, p.q0, p.qd0, p.qdd0, p.constraints.tau_max, p.constraints.qdd_max, p._u, grid, 1e-5, hint)
-        ref = qk.first_feasible(*args, block=qk._BLOCK)
-        for block in (1, 3, 5, 19, 20, 32):
-            assert np.array_equal(qk.first_feasible(*args, block=block), ref, equal_nan=True), block
+        ref = qk.first_feasible(*args, block=qk._BLOCK, screen=False)
+        for block in (1, 3, 5, 10, 19, 20, 32):
+            for screen in (False, True):
+                got = qk.first_feasible(*args, block=block, screen=screen)
+                assert np.array_equal(got, ref, equal_nan=True), (block, screen)
 
 
 @pytest.mark.skipif(KERNEL is None, reason="numba not installed")
@@ -462,15 +465,17 @@ def test_an_early_quintic_test_has_the_sign_of_the_full_one_and_bounds_it_from_b
     # The first instant evaluated by the test itself, or once beforehand as a search does.
     start = qk._start_ratio(*args[:6], p._u, t_s, *b, work, *c)
     assert start >= 0.0
+    want = float(p.violation_many(np.array([t_s]))[0])
     for worst0 in (-1.0, start):
-        probe = np.full(qk._BLOCK + 1, first, dtype=np.int64)
-        early = qk._violation_probed(*args, True, *b, probe, work, *c, worst0)
-        full = qk._violation_probed(*args, False, *b, probe, work, *c, worst0)
-        assert full == float(p.violation_many(np.array([t_s]))[0])  # any evaluation order, the same max
-        assert (early > 0.0) == (full > 0.0)
-        assert early <= full
-        if full <= 0.0:
-            assert early == full
+        for screen in (qk.UNSCREENED, qk.SCREENED):
+            probe = np.full(3 * qk._BLOCK + 1, first, dtype=np.int64)
+            early = qk._violation_probed(*args, True, *b, probe, work, *c, worst0, screen)
+            full = qk._violation_probed(*args, False, *b, probe, work, *c, worst0, screen)
+            assert full == want  # any evaluation order, screened or not: the same max
+            assert (early > 0.0) == (full > 0.0)
+            assert early <= full
+            if full <= 0.0:
+                assert early == full
 
 
 def test_a_quintic_stops_dense_state_is_its_joint_state_and_coulomb_sign_bit_for_bit(path_dynamics, panda):
@@ -484,3 +489,32 @@ def test_a_quintic_stops_dense_state_is_its_joint_state_and_coulomb_sign_bit_for
         assert np.array_equal(got, want)
     want_sign = np.where((t >= stop.t_end)[:, None], stop._final_sign, np.sign(stop._horner(tau)[1]))
     assert np.array_equal(sign, want_sign)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="numba not installed")
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
+def test_the_screened_torque_ratios_are_far_inside_the_screens_tolerance(name):
+    """The screen of approach (2)'s test (``_quintic_kernel._SCREEN_TOL``) assumes that a torque
+    ratio with the vectorised sine and cosine is within _SCREEN_TOL (1 + r) of the exact one. On
+    random states, with accelerations up to 20 times the limits (a too-short stop), the error is
+    below a thousandth of it."""
+    from safestop.robot import kernels
+    from safestop.robot.bundled import load_robot
+    from safestop.robot.chain import SerialChain
+    from safestop.stops import _quintic_kernel as qk
+
+    robot = load_robot(name)
+    chain = SerialChain.from_robot(robot)
+    lim = robot.limits
+    rng = np.random.default_rng(7)
+    n = 4000
+    q = rng.uniform(lim.q_min, lim.q_max, (n, robot.nq))
+    qd = rng.uniform(-lim.qd_max, lim.qd_max, (n, robot.nq))
+    qdd = rng.uniform(-20 * lim.qdd_max, 20 * lim.qdd_max, (n, robot.nq))
+    sign = np.sign(rng.uniform(-1.0, 1.0, (n, robot.nq)))
+    exact, screened = np.empty((n, robot.nq)), np.empty((n, robot.nq))
+    for out, trig in ((exact, kernels.SINCOS_LIBRARY), (screened, kernels.SINCOS_VECTOR)):
+        kernels.rnea_batch(chain._table, chain.gravity, q, qd, qdd, sign, kernels.FRICTION_GIVEN_SIGN, out, trig)
+    r = np.abs(exact) / lim.tau_max
+    err = np.abs(np.abs(screened) / lim.tau_max - r) / (1.0 + r)
+    assert 0.0 < err.max() < 1e-3 * qk._SCREEN_TOL

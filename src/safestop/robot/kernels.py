@@ -65,10 +65,12 @@ FRICTION_OFF, FRICTION_GIVEN_SIGN, FRICTION_SIGN_QD = np.int64(0), np.int64(1), 
 
 #: ``trig`` argument of the kernels: the C library's sine and cosine (``math.sin`` /
 #: ``math.cos``), or :func:`trig.sincos`, which a loop over the states vectorises (within 1 ulp of
-#: the C library's; 1.7x faster RNEA and 1.8x faster point kinematics for a batch of 10). The
-#: package itself uses the C library's everywhere: with the vectorised one in approach (2)'s
+#: the C library's; 1.7x faster RNEA and 1.8x faster point kinematics for a batch of 10). Every
+#: number the package computes uses the C library's: with the vectorised one in approach (2)'s
 #: search, rounding differences that the plant's friction band makes grow changed rows of the
-#: fault campaign's table (docs/performance.md, "The sine and cosine, vectorised").
+#: fault campaign's table (docs/performance.md, "The sine and cosine, vectorised"). The search
+#: only screens with it, and takes every value it keeps from the C library's
+#: (``stops._quintic_kernel._violation_probed``).
 SINCOS_LIBRARY, SINCOS_VECTOR = np.bool_(False), np.bool_(True)
 
 # Point table (one row per point frame): column 0 the parent joint index (-1 = universe)

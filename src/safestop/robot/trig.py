@@ -6,7 +6,8 @@ approach-(2) cycle after the RNEA itself (15-18 % of its ``perf`` samples): a li
 loop keeps LLVM from vectorising that loop. With ``vector_trig=True``
 (:meth:`~safestop.robot.chain.SerialChain.rnea`, ``kernels.SINCOS_VECTOR``) the kernels use
 :func:`sincos` instead; the package's own simulations keep the C library's, whose rounding their
-stored results depend on (docs/performance.md). :func:`sincos` is the same computation written in
+stored results depend on (docs/performance.md), and use :func:`sincos` only to screen approach
+(2)'s feasibility tests, keeping the C library's values. :func:`sincos` is the same computation written in
 arithmetic that LLVM can vectorise: the argument reduction of fdlibm's ``__ieee754_rem_pio2``
 (x - n pi/2 in three Cody-Waite steps, each product exact) and fdlibm's kernels ``__kernel_sin``
 and ``__kernel_cos`` on [-pi/4, pi/4] (FreeBSD ``k_sin.c``, ``k_cos.c``, < 1 ulp each). It is

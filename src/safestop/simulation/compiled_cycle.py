@@ -99,6 +99,7 @@ if njit is not None:
     _q_search_workspace = _quintic_kernel.search_workspace
     _q_distance_workspace = _quintic_kernel.distance_workspace
     _Q_BLOCK = _quintic_kernel._BLOCK
+    _Q_SCREENED = _quintic_kernel.SCREENED
     _horner_into = _quintic_kernel.horner_into
     _computed_torque = _fd.computed_torque
     _plant_step = _fd.plant_step
@@ -249,13 +250,13 @@ if njit is not None:
             else:
                 _reference_into(waypoints, delta, g, gd, gdd, q0, qd0, qdd0)
                 ts, found, _, _ = _q_first_feasible_in(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, grid,
-                                                       tol, hint, sblocks, sprobe, swork, scoef)
+                                                       tol, hint, sblocks, sprobe, swork, scoef, _Q_SCREENED)
                 if not found:
                     return
                 if ip[I_W1_GT_W0] == 1 and t_prev > ts:
                     # The full test, in the search's work arrays.
                     if _q_violation(table, gravity, q0, qd0, qdd0, tau_max, qdd_max, u, t_prev, _FULL,
-                                    sblocks, sprobe, swork, scoef) <= 0.0:
+                                    sblocks, sprobe, swork, scoef, _Q_SCREENED) <= 0.0:
                         ts = t_prev
             memo[M_G], memo[M_GD], memo[M_GDD], memo[M_HINT], memo[M_TPREV] = g, gd, gdd, hint, t_prev
             memo[M_TS] = ts

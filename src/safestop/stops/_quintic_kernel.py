@@ -64,6 +64,7 @@ if njit is not None:
         _U0,
         FRICTION_GIVEN_SIGN,
         SINCOS_LIBRARY,
+        SINCOS_VECTOR,
         point_kinematics_batch_into,
         point_kinematics_workspace,
         rnea_batch_into,
@@ -76,6 +77,15 @@ if njit is not None:
     # the study's captured searches (``benchmarks/bench_quintic_search.py``), and the block
     # size changes no result: a test's value is a max, its sign exact.
     _BLOCK = np.int64(10)
+
+    #: ``screen`` argument of the tests and the search: the screened test (the default of the
+    #: package) or every instant with the C library's sine and cosine (the reference).
+    SCREENED, UNSCREENED = _EARLY, _FULL
+
+    # A screened ratio r~ (the RNEA with trig.sincos, within 1 ulp of the C library's) differs
+    # from the exact one r by at most this times (1 + r~). The observed bound is some 1e-15
+    # (tests/test_stops.py measures it on random stops); six orders of magnitude of margin.
+    _SCREEN_TOL = 1e-9
 
     # Without reference counting (Numba's ``_nrt`` compiler option, see kernels._jit):
     # these allocate nothing, and the increments and decrements of their array arguments at
@@ -132,9 +142,39 @@ if njit is not None:
                 return False
         return True
 
+    @njit(cache=True, _nrt=False, inline="always")
+    def _block_worst(out, nb, tau_max, worst, early, probe, at):
+        """max(worst, the torque ratios |tau| / tau_max of the first ``nb`` rows of ``out``); with
+        ``early``, ``probe[0]`` is set to the instant ``probe[at + k]`` of a row k found violating."""
+        for k in range(nb):
+            for m in range(out.shape[1]):
+                r = abs(out[k, m]) / tau_max[m]
+                if r > worst:
+                    worst = r
+                    if early and r > 1.0:
+                        probe[0] = probe[at + k]
+        return worst
+
+    @njit(cache=True, _nrt=False)
+    def _exact_ratios(table, gravity, q0, v0, a0, tau_max, u, T, c3, c4, c5, bq, bqd, bqdd, bs, out, probe, work,
+                      nc, early, worst):
+        """max(worst, the exact torque ratios of the ``nc`` instants listed at ``probe[1 + block:]``)
+        (the C library's sine and cosine), in blocks of the block arrays' size; with ``early``,
+        ``probe[0]`` is set to an instant found violating. The screened test's last step."""
+        block = bq.shape[0]
+        c0 = ZERO
+        while c0 < nc:
+            nb = min(block, nc - c0)
+            for k in range(nb):
+                _instant(q0, v0, a0, T, c3, c4, c5, u, probe[1 + block + c0 + k], k, bq, bqd, bqdd, bs)
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb, SINCOS_LIBRARY)
+            worst = _block_worst(out, nb, tau_max, worst, early, probe, 1 + block + c0)
+            c0 += nb
+        return worst
+
     @njit(cache=True, _nrt=False)
     def _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, bq, bqd, bqdd, bs, out,
-                          probe, work, c3, c4, c5, worst0):
+                          probe, work, c3, c4, c5, worst0, screen):
         """max ratio - 1 of the quintic stop of duration T.
 
         The value is a max, so the order in which the instants are evaluated does not change
@@ -150,6 +190,16 @@ if njit is not None:
         instant is the stop's start, (q0, v0, a0), whatever T, so a search evaluates it once
         (:func:`_start_ratio`) instead of in every test; a negative ``worst0`` evaluates it here.
         Compiled without reference counting: it allocates nothing.
+
+        With ``screen`` (:data:`SCREENED`), the blocks' RNEAs use the vectorised sine and cosine
+        (``kernels.SINCOS_VECTOR``, 1.7x faster for a block), whose ratios r~ are within
+        d = ``_SCREEN_TOL`` (1 + max r~) of the exact ones, and the value is still exact, bit for
+        bit: a block with r~ > 1 + d violates for sure (an early test returns r~ - d - 1, a lower
+        bound); an instant whose every r~ is below max(max r~ - 2 d, worst - d), with worst the
+        exact max so far, cannot be the max, and the others (usually one per block) get their
+        exact ratios (C library) in one batched RNEA at the end (:func:`_exact_ratios`), so that
+        the max, and so the value, is the one of evaluating every instant exactly. ``probe``
+        then holds at least ``3 block + 1`` integers (the candidates after the block's).
         """
         nq = q0.shape[0]
         n_inst = u.shape[0]
@@ -192,10 +242,20 @@ if njit is not None:
                 return worst - 1.0
             skip = jp
         block = bq.shape[0]
+        trig = SINCOS_VECTOR if screen else SINCOS_LIBRARY
+        nc = ZERO  # screened candidates waiting for their exact ratios, at probe[1 + block:]
+        amax = -1.0  # max screened ratio so far
         # int64 from the start: with literal 0s Numba's type inference first compiles a copy of
         # ``_instant`` for the literals, then the int64 one.
         j = first
         while j < n_inst:
+            if nc > block:
+                # Room for the next block's candidates (at most 2 block are kept).
+                worst = _exact_ratios(table, gravity, q0, v0, a0, tau_max, u, T, c3, c4, c5, bq, bqd, bqdd, bs,
+                                      out, probe, work, nc, early, worst)
+                nc = ZERO
+                if early and worst > 1.0:
+                    return worst - 1.0
             nb = ZERO
             while nb < block and j < n_inst:
                 if j != skip:
@@ -203,16 +263,44 @@ if njit is not None:
                     probe[1 + nb] = j
                     nb += 1
                 j += 1
-            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb, SINCOS_LIBRARY)
-            for k in range(nb):
-                for m in range(nq):
-                    r = abs(out[k, m]) / tau_max[m]
-                    if r > worst:
-                        worst = r
-                        if early and r > 1.0:
-                            probe[0] = probe[1 + k]
+            rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb, trig)
+            if screen:
+                mb = -1.0
+                kb = ZERO
+                for k in range(nb):
+                    rk = -1.0
+                    nan = False
+                    for m in range(nq):
+                        r = abs(out[k, m]) / tau_max[m]
+                        if r > rk:
+                            rk = r
+                        elif not r == r:
+                            nan = True
+                    if rk > mb:
+                        mb = rk
+                        kb = k
+                    # The instant's screened ratio, NaN if one of its joints' is (the row's
+                    # torques are not needed again: candidates are evaluated anew).
+                    out[k, 0] = math.nan if nan else rk
+                if mb > amax:
+                    amax = mb
+                d = _SCREEN_TOL * (1.0 + amax)
+                if early and mb > 1.0 + d:
+                    probe[0] = probe[1 + kb]
+                    return mb - d - 1.0
+                lim = max(amax - 2.0 * d, worst - d)
+                for k in range(nb):
+                    # Not below: also a NaN ratio, which only the exact evaluation can skip.
+                    if not out[k, 0] < lim:
+                        probe[1 + block + nc] = probe[1 + k]
+                        nc += 1
+                continue
+            worst = _block_worst(out, nb, tau_max, worst, early, probe, ONE)
             if early and worst > 1.0:
                 return worst - 1.0
+        if nc > 0:
+            worst = _exact_ratios(table, gravity, q0, v0, a0, tau_max, u, T, c3, c4, c5, bq, bqd, bqdd, bs, out,
+                                  probe, work, nc, early, worst)
         return worst - 1.0
 
     @njit(cache=True, _nrt=False)
@@ -239,12 +327,12 @@ if njit is not None:
         return max(worst, 0.0)
 
     @njit(cache=True, _nrt=False)
-    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, b, probe, work, coef):
+    def _violation(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, b, probe, work, coef, screen):
         """:func:`_violation_probed` probing the first instant after the start, in the work arrays
         of :func:`search_workspace`."""
         probe[0] = min(1, u.shape[0] - 1)
         return _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, T, early, b[0], b[1], b[2], b[3],
-                                 b[4], probe, work, coef[0], coef[1], coef[2], -1.0)
+                                 b[4], probe, work, coef[0], coef[1], coef[2], -1.0, screen)
 
     @njit(cache=True)
     def distance_workspace(n, nq, n_pts):
@@ -348,21 +436,22 @@ if njit is not None:
     @njit(cache=True)
     def search_workspace(nq, block):
         """The work arrays of :func:`_first_feasible_in` for ``nq`` joints and blocks of
-        ``block`` instants: (blocks (5, block, nq), probe order (block + 1,), RNEA work,
-        coefficients (3, nq))."""
-        return (np.empty((5, block, nq)), np.empty(block + 1, dtype=np.int64), rnea_workspace(nq),
+        ``block`` instants: (blocks (5, block, nq), probe order and screened candidates
+        (3 block + 1,), RNEA work, coefficients (3, nq))."""
+        return (np.empty((5, block, nq)), np.empty(3 * block + 1, dtype=np.int64), rnea_workspace(nq),
                 np.empty((3, nq)))
 
     @njit(cache=True)
-    def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, block):
+    def _first_feasible(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, block, screen):
         b, probe, work, coef = search_workspace(q0.shape[0], block)
         return _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work,
-                                  coef)
+                                  coef, screen)
 
     @njit(cache=True, _nrt=False)
-    def _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work, coef):
+    def _first_feasible_in(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint, b, probe, work, coef,
+                           screen):
         """:func:`_first_feasible` in the work arrays of :func:`search_workspace` (its block
-        size is theirs)."""
+        size is theirs); ``screen`` as in :func:`_violation_probed` (the same result either way)."""
         bq, bqd, bqdd, bs, out = b[0], b[1], b[2], b[3], b[4]
         probe[0] = min(1, u.shape[0] - 1)
         c3, c4, c5 = coef[0], coef[1], coef[2]
@@ -371,7 +460,7 @@ if njit is not None:
         for idx in range(grid.shape[0]):
             evals += 1
             v = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, grid[idx], _EARLY,
-                                  bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
+                                  bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0, screen)
             if v <= 0.0:
                 # A feasible test ran to the end, so v is the exact violation at grid[idx].
                 if idx == 0:
@@ -396,7 +485,7 @@ if njit is not None:
                     first_below_infeasible = False
                     while a > lo:
                         va = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, a, _EARLY,
-                                               bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
+                                               bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0, screen)
                         evals += 1
                         if va > 0.0:
                             lo, lo_exact, scale = a, False, 1.0
@@ -411,7 +500,7 @@ if njit is not None:
                         b = hint + d
                         while b < hi:
                             vb = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, b, _EARLY,
-                                                   bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
+                                                   bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0, screen)
                             evals += 1
                             if vb <= 0.0:
                                 hi, vhi, v_hi = b, vb, vb
@@ -424,7 +513,8 @@ if njit is not None:
                     w = hi - lo
                     if w > 4 * tol and not lo_exact:
                         vlo = scale * _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, lo,
-                                                        _FULL, bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
+                                                        _FULL, bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0,
+                                                        screen)
                         lo_exact = True
                         evals += 1
                     if w > 4 * tol and vhi != vlo:
@@ -434,7 +524,7 @@ if njit is not None:
                         t = 0.5 * (lo + hi)
                     evals += 1
                     vt = _violation_probed(table, gravity, q0, v0, a0, tau_max, qdd_max, u, t, _EARLY,
-                                           bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0)
+                                           bq, bqd, bqdd, bs, out, probe, work, c3, c4, c5, w0, screen)
                     if vt <= 0.0:
                         hi = t
                         vhi = vt
@@ -453,18 +543,23 @@ if njit is not None:
                 return hi, True, evals, v_hi
         return grid[grid.shape[0] - 1], False, evals, math.nan
 
-    def first_feasible(chain, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint=0.0, block=_BLOCK):  # noqa: F811
+    def first_feasible(chain, q0, v0, a0, tau_max, qdd_max, u, grid, tol, hint=0.0, block=_BLOCK,  # noqa: F811
+                       screen=True):
         """(t_s, found, tests, violation at t_s): the violation is exact when found, else NaN.
 
-        ``block`` is the number of instants per batched RNEA; it changes the time, not the result."""
+        ``block`` is the number of instants per batched RNEA and ``screen`` whether the tests are
+        screened with the vectorised sine and cosine (:func:`_violation_probed`); both change the
+        time, not the result."""
         t, ok, n, v = _first_feasible(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol,
-                                      float(hint), int(block))
+                                      float(hint), int(block), SCREENED if screen else UNSCREENED)
         return float(t), bool(ok), int(n), float(v)
 
-    def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T):  # noqa: F811
+    def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T, screen=True):  # noqa: F811
+        """The exact violation max ratio - 1 of the stop of duration T (``screen``: as in
+        :func:`first_feasible`, the same value)."""
         b, probe, work, coef = search_workspace(q0.shape[0], _BLOCK)
-        return float(_violation(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, float(T), False,
-                                b, probe, work, coef))
+        return float(_violation(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, float(T), _FULL,
+                                b, probe, work, coef, SCREENED if screen else UNSCREENED))
 
     def stopping_distance(chain, idx, radius, q0, v0, a0, T, n, capsule=False):  # noqa: F811
         out = np.empty(idx.shape[0])
