@@ -145,14 +145,23 @@ if njit is not None:
     @njit(cache=True, _nrt=False, inline="always")
     def _block_worst(out, nb, tau_max, worst, early, probe, at):
         """max(worst, the torque ratios |tau| / tau_max of the first ``nb`` rows of ``out``); with
-        ``early``, ``probe[0]`` is set to the instant ``probe[at + k]`` of a row k found violating."""
-        for k in range(nb):
-            for m in range(out.shape[1]):
-                r = abs(out[k, m]) / tau_max[m]
+        ``early``, ``probe[0]`` is set to the instant ``probe[at + k]`` of a row k found violating.
+        Per joint the largest |tau| over the rows, then one division: the same max bit for bit
+        (a correctly rounded division by a positive number is monotonic; NaN skipped alike)."""
+        for m in range(out.shape[1]):
+            amx = -1.0
+            kk = ZERO
+            for k in range(nb):
+                a = abs(out[k, m])
+                if a > amx:
+                    amx = a
+                    kk = k
+            if amx >= 0.0:
+                r = amx / tau_max[m]
                 if r > worst:
                     worst = r
                     if early and r > 1.0:
-                        probe[0] = probe[at + k]
+                        probe[0] = probe[at + kk]
         return worst
 
     @njit(cache=True, _nrt=False)
@@ -214,10 +223,16 @@ if njit is not None:
                 # |qdd| / inf is 0 (or NaN, which the max skips): the torque ratios, all >= 0,
                 # decide, so a set without acceleration limits (``paper``) skips the loop.
                 continue
+            # max_j |acc_j| / qdd_max is max_j (|acc_j| / qdd_max) bit for bit (a correctly
+            # rounded division by a positive number is monotonic), with one division, not 20.
+            amx = -1.0
             for j in range(n_inst):
                 tau = u[j] * T
-                acc = a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m]))
-                r = abs(acc) / qdd_max[m]
+                acc = abs(a0[m] + tau * (6 * c3[m] + tau * (12 * c4[m] + tau * 20 * c5[m])))
+                if acc > amx:
+                    amx = acc
+            if amx >= 0.0:
+                r = amx / qdd_max[m]
                 if r > worst:
                     worst = r
         if early and worst > 1.0:
@@ -265,23 +280,25 @@ if njit is not None:
                 j += 1
             rnea_batch_into(table, gravity, bq, bqd, bqdd, bs, FRICTION_GIVEN_SIGN, out, work, nb, trig)
             if screen:
+                # Each instant's screened ratio into out[k, 0], NaN if one of its joints' is (the
+                # row's torques are not needed again: candidates are evaluated anew); by the
+                # reciprocal of the limit, 2 ulp more error, far inside the screen's bound.
+                for m in range(nq):
+                    inv = 1.0 / tau_max[m]
+                    for k in range(nb):
+                        r = abs(out[k, m]) * inv
+                        if m == 0:
+                            out[k, 0] = r
+                        elif r > out[k, 0]:
+                            out[k, 0] = r
+                        elif not r == r:
+                            out[k, 0] = math.nan
                 mb = -1.0
                 kb = ZERO
                 for k in range(nb):
-                    rk = -1.0
-                    nan = False
-                    for m in range(nq):
-                        r = abs(out[k, m]) / tau_max[m]
-                        if r > rk:
-                            rk = r
-                        elif not r == r:
-                            nan = True
-                    if rk > mb:
-                        mb = rk
+                    if out[k, 0] > mb:
+                        mb = out[k, 0]
                         kb = k
-                    # The instant's screened ratio, NaN if one of its joints' is (the row's
-                    # torques are not needed again: candidates are evaluated anew).
-                    out[k, 0] = math.nan if nan else rk
                 if mb > amax:
                     amax = mb
                 d = _SCREEN_TOL * (1.0 + amax)
