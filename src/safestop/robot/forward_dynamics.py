@@ -130,6 +130,15 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
 
 
 @_jit(_nrt=False, inline="always")
+def _load3x3(work: np.ndarray, o: int, stride: int) -> tuple:
+    """The nine entries of the 3x3 block at ``work[o]`` whose rows are ``stride`` apart, row by row."""
+    o1 = o + stride
+    o2 = o1 + stride
+    return (work[o], work[o + 1], work[o + 2], work[o1], work[o1 + 1], work[o1 + 2], work[o2], work[o2 + 1],
+            work[o2 + 2])
+
+
+@_jit(_nrt=False, inline="always")
 def _rotate_block(work: np.ndarray, r: int, src: int, src_stride: int, dst: int) -> None:
     """``work[dst]`` (3x3, row-major) = R M R^T for the 3x3 block M at ``work[src]``.
 
@@ -138,24 +147,8 @@ def _rotate_block(work: np.ndarray, r: int, src: int, src_stride: int, dst: int)
     can alias, so LLVM keeps them in registers: 10 % off an ABA. Each entry is the sum over k
     in order from 0.0, as a loop ``acc = 0.0; acc += ...`` makes it: the same bits.
     """
-    r00 = work[r]
-    r01 = work[r + 1]
-    r02 = work[r + 2]
-    r10 = work[r + 3]
-    r11 = work[r + 4]
-    r12 = work[r + 5]
-    r20 = work[r + 6]
-    r21 = work[r + 7]
-    r22 = work[r + 8]
-    m00 = work[src]
-    m01 = work[src + 1]
-    m02 = work[src + 2]
-    m10 = work[src + src_stride]
-    m11 = work[src + src_stride + 1]
-    m12 = work[src + src_stride + 2]
-    m20 = work[src + 2 * src_stride]
-    m21 = work[src + 2 * src_stride + 1]
-    m22 = work[src + 2 * src_stride + 2]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load3x3(work, r, 3)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = _load3x3(work, src, src_stride)
     # T = R M, each entry summed over k in order from 0.0, as the loop did.
     t00 = 0.0 + r00 * m00 + r01 * m10 + r02 * m20
     t01 = 0.0 + r00 * m01 + r01 * m11 + r02 * m21
@@ -211,15 +204,7 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
     for i in range(n):
         b = i * _LW
         _rotation(table, i, q[i], work, b + _W_R)
-        r00 = work[b]
-        r01 = work[b + 1]
-        r02 = work[b + 2]
-        r10 = work[b + 3]
-        r11 = work[b + 4]
-        r12 = work[b + 5]
-        r20 = work[b + 6]
-        r21 = work[b + 7]
-        r22 = work[b + 8]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load3x3(work, b, 3)
         px = table[i, C_P]
         py = table[i, C_P + 1]
         pz = table[i, C_P + 2]
@@ -400,15 +385,7 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                 work[pia + 6 * (k + 3) + r] += work[bp + 3 * r + k]
                 work[pia + 6 * (r + 3) + 3 + k] += work[rc + 3 * r + k]
         # Force into the parent frame: f' = R f, n' = R n + p x f'.
-        r00 = work[b]
-        r01 = work[b + 1]
-        r02 = work[b + 2]
-        r10 = work[b + 3]
-        r11 = work[b + 4]
-        r12 = work[b + 5]
-        r20 = work[b + 6]
-        r21 = work[b + 7]
-        r22 = work[b + 8]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load3x3(work, b, 3)
         nx = work[pa]
         ny = work[pa + 1]
         nz = work[pa + 2]
@@ -434,15 +411,7 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
     avz = -gravity[2]
     for i in range(n):
         b = i * _LW
-        r00 = work[b]
-        r01 = work[b + 1]
-        r02 = work[b + 2]
-        r10 = work[b + 3]
-        r11 = work[b + 4]
-        r12 = work[b + 5]
-        r20 = work[b + 6]
-        r21 = work[b + 7]
-        r22 = work[b + 8]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load3x3(work, b, 3)
         px = table[i, C_P]
         py = table[i, C_P + 1]
         pz = table[i, C_P + 2]
