@@ -130,6 +130,12 @@ def _rotation(table: np.ndarray, i: int, qi: float, work: np.ndarray, o: int) ->
 
 
 @_jit(_nrt=False, inline="always")
+def _load6(work: np.ndarray, o: int) -> tuple:
+    """The six entries of the spatial vector at ``work[o]``."""
+    return work[o], work[o + 1], work[o + 2], work[o + 3], work[o + 4], work[o + 5]
+
+
+@_jit(_nrt=False, inline="always")
 def _load3x3(work: np.ndarray, o: int, stride: int) -> tuple:
     """The nine entries of the 3x3 block at ``work[o]`` whose rows are ``stride`` apart, row by row."""
     o1 = o + stride
@@ -318,19 +324,8 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
         inv_d = 1.0 / d
         # U and c in locals: the stores into Ia cannot alias them, so LLVM keeps them in
         # registers (the same operations in the same order).
-        u0 = work[b + _W_U]
-        u1 = work[b + _W_U + 1]
-        u2 = work[b + _W_U + 2]
-        u3 = work[b + _W_U + 3]
-        u4 = work[b + _W_U + 4]
-        u5 = work[b + _W_U + 5]
-        cb = b + _W_C
-        c0 = work[cb]
-        c1 = work[cb + 1]
-        c2 = work[cb + 2]
-        c3 = work[cb + 3]
-        c4 = work[cb + 4]
-        c5 = work[cb + 5]
+        u0, u1, u2, u3, u4, u5 = _load6(work, b + _W_U)
+        c0, c1, c2, c3, c4, c5 = _load6(work, b + _W_C)
         uu = (u0, u1, u2, u3, u4, u5)
         for r in range(6):
             ur = uu[r] * inv_d
@@ -386,12 +381,7 @@ def aba(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: np.ndarray,
                 work[pia + 6 * (r + 3) + 3 + k] += work[rc + 3 * r + k]
         # Force into the parent frame: f' = R f, n' = R n + p x f'.
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load3x3(work, b, 3)
-        nx = work[pa]
-        ny = work[pa + 1]
-        nz = work[pa + 2]
-        fx = work[pa + 3]
-        fy = work[pa + 4]
-        fz = work[pa + 5]
+        nx, ny, nz, fx, fy, fz = _load6(work, pa)
         gx = r00 * fx + r01 * fy + r02 * fz
         gy = r10 * fx + r11 * fy + r12 * fz
         gz = r20 * fx + r21 * fy + r22 * fz
