@@ -41,9 +41,9 @@ ROBOT = make_robot(CFG)
 GEN = make_generator(CFG, ROBOT)
 CHAIN = default_chain(ROBOT)
 SEEDS = (0, 1, 2, 3, 4, 5)
-#: Approach (3) takes the reference path in both runs (it is not compiled): two seeds with stops
-#: and resumes show that it says so and that the runs match; six would repeat the same code.
-REFERENCE_SEEDS = (0, 1)
+#: Approach (3) takes the reference path in both runs (it is not compiled): one short run shows
+#: that it says so; longer ones would repeat the same code.
+REFERENCE_SEED = 0
 # Floats of the recorded series that must agree to 1e-12 (the plant's state and everything the
 # supervisor computed); solve_us is a timing.
 STATE_KEYS = ("q", "qd", "q_ref", "qd_ref", "tau", "gamma", "t_s", "r_sz", "s_h", "margin", "distance",
@@ -110,16 +110,21 @@ def _assert_same_run(a, b) -> None:
 @pytest.mark.parametrize("approach", ["path_consistent", "quintic", "time_optimal"])
 def test_compiled_and_python_cycles_give_the_same_runs(approach, constraints):
     stops = resumes = 0
-    for seed in REFERENCE_SEEDS if approach == "time_optimal" else SEEDS:
+    if approach == "time_optimal":
+        # Not compiled: both runs take the reference path, so one short run of each says so (the
+        # runs themselves are the same code; the other approaches' runs compare two codes).
+        a = _run(REFERENCE_SEED, approach, constraints, None, 1.0)
+        b = _run(REFERENCE_SEED, approach, constraints, False, 1.0)
+        assert a.summary["cycle_path"].startswith("reference (approach 'time_optimal'")
+        assert a.summary["compiled_cycles"] == 0
+        _assert_same_run(a, b)
+        return
+    for seed in SEEDS:
         a = _run(seed, approach, constraints, None, 6.0)
         b = _run(seed, approach, constraints, False, 6.0)
-        if approach == "time_optimal":
-            assert a.summary["cycle_path"].startswith("reference (approach 'time_optimal'")
-            assert a.summary["compiled_cycles"] == 0
-        else:
-            assert a.summary["cycle_path"] == "compiled"
-            # Nearly all cycles ran compiled (the others: decisions and the timed samples).
-            assert a.summary["compiled_cycles"] > 0.9 * a.summary["cycles"]
+        assert a.summary["cycle_path"] == "compiled"
+        # Nearly all cycles ran compiled (the others: decisions and the timed samples).
+        assert a.summary["compiled_cycles"] > 0.9 * a.summary["cycles"]
         _assert_same_run(a, b)
         states = b.series["state"]
         stops += b.summary["r_stops"]

@@ -1,7 +1,7 @@
 """The Franka bridge against franky-sim: real stops through libfranka, measured independently.
 
-One franky-sim server per test session (per pytest-xdist worker: each binds its own 127.x
-address). The scenario: the FR3 follows a three-waypoint path while the walking person of the
+One franky-sim server for this module's tests (each server binds its own 127.x address, so
+several runs can share a machine). The scenario: the FR3 follows a three-waypoint path while the walking person of the
 examples/franka/franky-sim.yaml comes up to 1 m from the base; the supervisor stops the arm
 as the person comes close and resumes 0.5 s after they have gone. The TCP path deviation during the stops is
 measured here from the recorded joint positions with Pinocchio's forward kinematics of the
@@ -40,7 +40,8 @@ from safestop.supervisor import HumanObservation, State  # noqa: E402
 from safestop.supervisor.supervisor import STATE_CODES  # noqa: E402
 
 # Under pytest-xdist's --dist loadgroup the module's tests share one worker, so that its
-# session-scoped fixtures (a franky-sim server and a 20 s scenario run against it) run once.
+# module-scoped fixtures (a franky-sim server and a 20 s scenario run against it) run once; the
+# server goes when the module ends (its physics loop takes a third of a core while it runs).
 pytestmark = pytest.mark.xdist_group("franka_bridge")
 
 #: franky-sim's initial pose (its DEFAULT_INITIAL_JOINT_POS), where the path starts.
@@ -52,7 +53,7 @@ CONFIG = EXAMPLE / "franky-sim.yaml"
 SEGMENT = "1.5"
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def franky_sim():
     from safestop.franka.sim import FrankySim
 
@@ -67,7 +68,7 @@ def franky_sim():
         sim.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def stop_run(franky_sim, tmp_path_factory):
     """One CLI run of the scenario against the session's server: its folder and summary."""
     import json

@@ -99,26 +99,45 @@ def _triangle(t: float, near: float, far: float, speed: float) -> float:
     return far - u if u <= span else near + (u - span)
 
 
-def _entries(robot, diags, commands, person):
+def _entries(robot, diags, commands, person, gaps=None):
     """The cycles at which a person's capsule comes inside a robot SSL's zone while the robot
     moves: by Pinocchio's kinematics of the commanded q, the person's own capsules at the stamp
-    of the data the node used, and the r_SZ and S_h the node published for that cycle."""
+    of the data the node used, and the r_SZ and S_h the node published for that cycle.
+
+    ``gaps`` (a dict, optional) keeps each cycle's gap between the capsules and the zones from
+    one call to the next: the test asks again every second while the node runs beside it, and
+    recomputing every cycle's geometry each time would take the node's machine from it."""
+    gaps = {} if gaps is None else gaps
     events, moving_before = [], False
     for k, d in enumerate(diags):
-        r_sz = np.array([float(d.values.get(f"r_sz_{i + 1}", "nan")) for i in range(robot.n_ssl)])
-        s_h = float(d.values.get("s_h", "nan"))
-        if d.stamp_ns not in commands or d.values.get("people_stamp_ns", "0") == "0" or \
-                not (np.isfinite(r_sz).all() and np.isfinite(s_h)):
-            moving_before = False
-            continue
-        a_r, b_r = _axes(robot, commands[d.stamp_ns])
-        a_h, b_h, r_h = person(int(d.values["people_stamp_ns"]))
-        gap = min(_segment_distance(a_r[i], b_r[i], a_h[j], b_h[j]) - r_h[j] - r_sz[i] - s_h
-                  for i in range(robot.n_ssl) for j in range(len(r_h)))
+        gap = gaps.get(k)
+        if gap is None:
+            r_sz = np.array([float(d.values.get(f"r_sz_{i + 1}", "nan")) for i in range(robot.n_ssl)])
+            s_h = float(d.values.get("s_h", "nan"))
+            if d.stamp_ns not in commands or d.values.get("people_stamp_ns", "0") == "0" or \
+                    not (np.isfinite(r_sz).all() and np.isfinite(s_h)):
+                moving_before = False
+                continue
+            a_r, b_r = _axes(robot, commands[d.stamp_ns])
+            a_h, b_h, r_h = person(int(d.values["people_stamp_ns"]))
+            gap = gaps[k] = min(_segment_distance(a_r[i], b_r[i], a_h[j], b_h[j]) - r_h[j] - r_sz[i] - s_h
+                                for i in range(robot.n_ssl) for j in range(len(r_h)))
         if gap < -1e-3 and moving_before:
             events.append(k)
         moving_before = d.state in MOVING and gap >= -1e-3
     return events
+
+
+def _clean(diags, k) -> bool:
+    """Whether the entry at ``diags[k]`` met no late call while it was answered.
+
+    A late call while the node reacts re-bases the motion (the robot held over the missed
+    cycles): its braking then starts that much later, by design, so such entries are not timed.
+    A node that did not run at all for a while (a loaded machine) shows it only in the first
+    cycle after the gap, which may lie beyond the window: that cycle counts too."""
+    end = diags[k].stamp_ns + (T_R + DELTA + 2 * PERIOD) * 1e9
+    upto = next((i for i in range(k, len(diags)) if diags[i].stamp_ns > end), len(diags) - 1)
+    return not any(d.values.get("cause") == "late_call" for d in diags[k:upto + 1])
 
 
 def test_a_person_walking_in_is_answered_by_a_stop_within_t_r_and_one_cycle(cell, tmp_path):
@@ -142,13 +161,15 @@ def test_a_person_walking_in_is_answered_by_a_stop_within_t_r_and_one_cycle(cell
         _moving_for(cell, 0.1)
         walk["t0"] = time.time_ns()
         end = time.monotonic() + 25.0
+        gaps = {}
         while time.monotonic() < end:
             time.sleep(1.0)
             # The commands the cell took (the latest of each moment) are enough to see entries.
             with cell._lock:
                 seen = {stamp: q for _, stamp, q, _ in cell.commands}
             diags = list(cell.diags)
-            if sum(diags[-1].stamp_ns - diags[k].stamp_ns > 2e8 for k in _entries(robot, diags, seen, person)) >= 2:
+            if sum(diags[-1].stamp_ns - diags[k].stamp_ns > 2e8 and _clean(diags, k)
+                   for k in _entries(robot, diags, seen, person, gaps)) >= 2:
                 break
     finally:
         out = _stop(proc)
@@ -164,18 +185,14 @@ def test_a_person_walking_in_is_answered_by_a_stop_within_t_r_and_one_cycle(cell
     robot_events = [k for k in _entries(robot, diags, commands, person)
                     if diags[-1].stamp_ns - diags[k].stamp_ns > 2e8]
     assert robot_events, "the person never entered a zone while the robot moved"
-    # A late call while it reacts re-bases the motion (the robot held over the missed cycles):
-    # its braking then starts that much later, by design; such entries are not timed here.
-    def clean(k):
-        end = diags[k].stamp_ns + (T_R + DELTA + 2 * PERIOD) * 1e9
-        return not any(d.values.get("cause") == "late_call" for d in diags[k:] if d.stamp_ns <= end)
-
-    timed = [k for k in robot_events if clean(k)]
+    timed = [k for k in robot_events if _clean(diags, k)]
     assert timed, f"every entry met a late call: {len(robot_events)} entries"
     for k in timed:
         t_in = diags[k].stamp_ns
         decided = next(d for d in diags[k:] if d.state not in MOVING)
-        assert decided.stamp_ns <= t_in + PERIOD * 1e9 * 1.01, (decided.stamp_ns - t_in, decided.state)
+        assert decided.stamp_ns <= t_in + PERIOD * 1e9 * 1.01, (
+            decided.stamp_ns - t_in, decided.state, decided.values.get("cause"),
+            sum(t_in < d.stamp_ns < decided.stamp_ns for d in diags), "cycles in between")
         assert decided.values["cause"] in ("danger",) or decided.level == 2, decided.values
         # Braking within t_r + Delta of the decision (docs/method.md, "Stops planned ahead": at
         # the first planned braking instant at least t_r ahead): then it is stopping (or at
