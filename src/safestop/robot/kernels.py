@@ -36,7 +36,7 @@ __all__ = [
     "AXIS_GENERAL", "AXIS_X", "AXIS_Y", "AXIS_Z", "FRICTION_GIVEN_SIGN", "FRICTION_OFF",
     "FRICTION_SIGN_QD", "NUMBA_AVAILABLE", "NCOL", "RNEA_CHUNK", "SINCOS_LIBRARY", "SINCOS_VECTOR",
     "point_kinematics_batch", "point_kinematics_batch_into", "point_kinematics_workspace", "rnea_batch",
-    "rnea_batch_into", "rnea_joint_motion", "rnea_workspace", "rnea_workspace_size", "warmup",
+    "rnea_batch_into", "rnea_motion_base", "rnea_workspace", "rnea_workspace_size", "warmup",
 ]
 
 # --- joint table columns (one row per joint) -----------------------------------------
@@ -500,20 +500,19 @@ def rnea_batch_into(table: np.ndarray, gravity: np.ndarray, q: np.ndarray, qd: n
 RNEA_CHUNK = _CHUNK
 
 
-@_jit(inline="always")
-def rnea_joint_motion(work: np.ndarray, i: int, t: int) -> tuple:
-    """Joint ``i``'s motion as :func:`rnea_batch_into` left it in ``work``, for state ``t`` of
-    the call's last chunk (row ``t`` of a call of at most :data:`RNEA_CHUNK` rows).
+@_jit(_nrt=False, inline="always")
+def rnea_motion_base(i: int) -> np.uint64:
+    """Where joint ``i``'s motion is in a work array after :func:`rnea_batch_into`.
 
-    Returns 18 numbers: its rotation from its parent (row-major 3x3: placement times the joint's
-    rotation), then its angular velocity, angular acceleration and origin acceleration (gravity
-    as an upward acceleration of the base), 3 each, in its own frame. The regressor's bound reads
-    them instead of computing the same recursion again (``robot.regressor``).
+    For the states of the call's last chunk (at most :data:`RNEA_CHUNK`), row k = 0 .. 17 of
+    the joint starts at this offset + k :data:`RNEA_CHUNK`, and state t of the chunk is at + t:
+    its rotation from its parent (rows 0-8, row-major 3x3: placement times the joint's
+    rotation), then its angular velocity (9-11), angular acceleration (12-14) and origin
+    acceleration (15-17, gravity as an upward acceleration of the base), in its own frame. The
+    regressor's bound reads them in loops over the states, as the RNEA wrote them, instead of
+    computing the same recursion again (``robot.regressor``).
     """
-    o = np.uint64(i + 1) * _RNEA_BLOCK + np.uint64(t)
-    return (work[o + _R0], work[o + _R1], work[o + _R2], work[o + _R3], work[o + _R4], work[o + _R5],
-            work[o + _R6], work[o + _R7], work[o + _R8], work[o + _W0], work[o + _W1], work[o + _W2],
-            work[o + _D0], work[o + _D1], work[o + _D2], work[o + _A0], work[o + _A1], work[o + _A2])
+    return np.uint64(i + 1) * _RNEA_BLOCK + _R0
 
 
 @_jit

@@ -597,7 +597,7 @@ if njit is not None:
                                           float(hint), int(block), SCREENED if screen else UNSCREENED)
         else:
             t, ok, n, v = _first_feasible(chain._table, chain.gravity, q0, v0, a0, tau_max, qdd_max, u, grid, tol,
-                                          float(hint), int(min(block, box.ROWS)), UNSCREENED, box.compiled)
+                                          float(hint), int(block), UNSCREENED, box.compiled)
         return float(t), bool(ok), int(n), float(v)
 
     def violation(chain, q0, v0, a0, tau_max, qdd_max, u, T, screen=True, box=None):  # noqa: F811
