@@ -448,3 +448,26 @@ def test_tables_located_once_give_the_values_of_one_interpolation_each(panda_pat
     tables = (pd.a, pd.b, pd.c, pd.dq, tb.a, tb.da, tb.dc)
     for got, table in zip(pd._interpolate_all(tables, gamma), tables):
         assert np.array_equal(got, pd.interpolate(table, gamma))
+
+
+@settings(max_examples=25, deadline=None)
+@given(rows=st.integers(1, 30), seed=st.integers(0, 2**16))
+def test_a_state_s_bound_does_not_depend_on_the_other_states_of_its_batch(rows, seed):
+    """The bound's kernels work through a batch in chunks, one loop over the chunk's states per
+    step: a state's bound is the same doubles whether it comes alone or anywhere in a batch (no
+    state reads another's rows), for the standalone bound and the one sharing the RNEA."""
+    robot = load_robot("panda")
+    chain = default_chain(robot)
+    if chain is None:
+        pytest.skip("needs the compiled chain (Numba)")
+    q, qd, qdd = _states(rows, robot.nq, seed)
+    sign = np.sign(qd)
+    rb = RegressorBox(robot, parameter_box(robot, UNC))
+    tau = chain.rnea(q, qd, qdd, sign)
+    batch = rb.torque_bound(tau, q, qd, qdd, sign)
+    shared = rb.chain_bound(chain, q, qd, qdd, sign)
+    for t in range(rows):
+        one = slice(t, t + 1)
+        assert np.array_equal(batch[t], rb.torque_bound(tau[one], q[one], qd[one], qdd[one], sign[one])[0])
+        assert np.array_equal(shared[t], rb.chain_bound(chain, q[one], qd[one], qdd[one], sign[one])[0])
+
