@@ -8,7 +8,7 @@ half-width of the torque over the box, |Y| d (elementwise absolute value): over 
     tau_i in tau_i(pi_0) + (Y pi_offset)_i +- (|Y| d)_i,
 
 and both ends are reached at vertices of the box (the bound is exact, not sampled). Pinocchio's
-``computeJointTorqueRegressor`` is the reference (tests/test_regressor.py); the kernel computes
+``computeJointTorqueRegressor`` is the reference (tests/test_robust.py); the kernel computes
 only the columns the box needs, in the form that costs least:
 
 column k of body b, for joint i (an ancestor of b), is J_i(o_b) . w_bk, where w_bk = (f, n) is the
