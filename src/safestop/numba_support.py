@@ -61,6 +61,21 @@ def plain(f):
     return getattr(f, "py_func", f)
 
 
+def call_omitting(f, *args):
+    """``f(*args)`` with its trailing ``None`` arguments left out.
+
+    A kernel's optional argument (``bt=None``) is typed ``omitted`` where compiled code leaves it
+    out and ``none`` where Python passes ``None``: two compiled copies of the same kernel, each
+    compiled on first use (seconds for the larger ones), and a study's warm-up that compiles
+    one of them only. Python callers that leave the trailing ``None`` out share the compiled
+    callers' copy.
+    """
+    n = len(args)
+    while n and args[n - 1] is None:
+        n -= 1
+    return f(*args[:n])
+
+
 # --- a kernel cache that follows the kernels' sources ---------------------------------------
 #: The file, in the package's cache folder, that records which sources the cache was built from.
 STAMP_NAME = "safestop-kernel-sources.sha256"

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from safestop.numba_support import TRUE as _EARLY
-from safestop.numba_support import optional_njit
+from safestop.numba_support import call_omitting, optional_njit
 
 KERNEL = None
 
@@ -148,13 +148,13 @@ if njit is not None:
         @staticmethod
         def violation(args: tuple, t_s: float, early: bool, bt: tuple | None = None) -> float:
             """``bt``: the box's half-width tables, as in :func:`_violation` (None: nominal)."""
-            return float(_violation(*args, float(t_s), early, bt))
+            return float(call_omitting(_violation, *args, float(t_s), early, bt))
 
         @staticmethod
         def first_feasible(args: tuple, grid: np.ndarray, tol: float, hint: float = 0.0, bt: tuple | None = None
                            ) -> tuple[float, bool, int, float]:
             """(t_s, found, tests, exact violation at t_s or NaN when not found)."""
-            t, ok, n, v = _first_feasible(*args, grid, float(tol), float(hint), bt)
+            t, ok, n, v = call_omitting(_first_feasible, *args, grid, float(tol), float(hint), bt)
             return float(t), bool(ok), int(n), float(v)
 
     KERNEL = _Kernel()

@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from safestop.numba_support import njit_or_plain
+from safestop.numba_support import call_omitting, njit_or_plain
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
@@ -370,10 +370,10 @@ class TimeOptimalStopProblem(StopProblem):
         tau_max, qdd_max = constraints.tau_max, constraints.qdd_max
         if commands is not None:
             tau_max, qdd_max = tau_max * (1.0 - SMOOTH_TOLERANCE), qdd_max * (1.0 - SMOOTH_TOLERANCE)
-        n, status, where = _brake(self.gamma, max(self.gamma_dot, 0.0), self.gamma_ddot, pd.h, ta, tb_, tc,
-                                  pd.dq, pd.ddq, pd.fv, pd.fc, tau_max, qdd_max,
-                                  self.tau_dot_max, self.smooth, self.margin, self.dt, self.dv, self.t_max,
-                                  s, x, a, j, d, bt, None if commands is None else commands.jerk.qddd_max)
+        n, status, where = call_omitting(_brake, self.gamma, max(self.gamma_dot, 0.0), self.gamma_ddot, pd.h, ta,
+                                         tb_, tc, pd.dq, pd.ddq, pd.fv, pd.fc, tau_max, qdd_max,
+                                         self.tau_dot_max, self.smooth, self.margin, self.dt, self.dv, self.t_max,
+                                         s, x, a, j, d, bt, None if commands is None else commands.jerk.qddd_max)
         self.status = int(status)
         self.status_gamma = float(where)
         name = "time_optimal_smooth" if self.smooth else "time_optimal"
