@@ -4,6 +4,7 @@
         [--approaches path_consistent quintic time_optimal] [--sets paper franka]
     python benchmarks/bench_latency.py --gc-modes default freeze off --seconds 30   # the GC advice
     python benchmarks/bench_latency.py --workers process thread --seconds 30        # the worker
+    python benchmarks/bench_latency.py --fast-cycle on off --seconds 20             # the compiled cycle
 
 Each combination runs :func:`safestop.soak.latency.measure` (paced on the wall clock, the default
 walking person, ideal tracking, seed 0 then the next paths), and the script prints one Markdown
@@ -35,6 +36,8 @@ def main() -> None:
     ap.add_argument("--sets", nargs="+", default=["paper", "franka"])
     ap.add_argument("--gc-modes", nargs="+", default=["freeze"], choices=["default", "freeze", "off"])
     ap.add_argument("--workers", nargs="+", default=["process"], choices=["process", "thread"])
+    ap.add_argument("--fast-cycle", nargs="+", default=["on"], choices=["on", "off"],
+                    help="the supervisor's compiled ordinary cycle (on: the default; off: every cycle in Python)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     args = ap.parse_args()
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
@@ -47,23 +50,26 @@ def main() -> None:
             for cs in args.sets:
                 for gc_mode in args.gc_modes:
                     for worker in args.workers:
-                        r = measure(robot, approach, cs, seconds=args.seconds, seeds=tuple(args.seeds),
-                                    gc_mode=gc_mode, worker=worker)
-                        results.append(r)
-                        print(f"  {robot} {approach} {cs} gc={gc_mode} worker={worker}: median {r.median:.1f} us, "
-                              f"p99.9 {r.p999:.0f} us, max {r.max:.0f} us, own max {r.own_max:.0f} us, "
-                              f"{r.over_budget} over the budget ({r.own_over_budget} own)", flush=True)
+                        for fast in args.fast_cycle:
+                            r = measure(robot, approach, cs, seconds=args.seconds, seeds=tuple(args.seeds),
+                                        gc_mode=gc_mode, worker=worker, fast_cycle=fast == "on")
+                            results.append(r)
+                            print(f"  {robot} {approach} {cs} gc={gc_mode} worker={worker} fast={fast}: median "
+                                  f"{r.median:.1f} us, p99.9 {r.p999:.0f} us, max {r.max:.0f} us, own max "
+                                  f"{r.own_max:.0f} us, {r.over_budget} over the budget ({r.own_over_budget} own), "
+                                  f"{r.fast_calls} of {r.calls} calls compiled", flush=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"\n{len(results)} combinations in {time.perf_counter() - t0:.0f} s; load {load[0]:.2f} at the end\n")
-    variants = len(args.gc_modes) > 1 or len(args.workers) > 1
+    variants = len(args.gc_modes) > 1 or len(args.workers) > 1 or len(args.fast_cycle) > 1
     print(table(results) if not variants else _variant_table(results))
 
 
 def _variant_table(results) -> str:
-    head = ("| robot | approach | set | gc | worker | median | p99 | p99.9 | max | own max | > budget | own > budget "
-            "| late plans |\n" + "|---" * 13 + "|")
-    rows = [f"| {r.robot} | {r.approach} | {r.constraints} | {r.gc_mode} | {r.worker} | {r.median:.1f} | {r.p99:.1f} "
-            f"| {r.p999:.1f} | {r.max:.0f} | {r.own_max:.0f} | {r.over_budget} | {r.own_over_budget} | {r.late_plans} |"
+    head = ("| robot | approach | set | gc | worker | fast | median | p99 | p99.9 | max | own max | > budget "
+            "| own > budget | late plans | compiled calls |\n" + "|---" * 15 + "|")
+    rows = [f"| {r.robot} | {r.approach} | {r.constraints} | {r.gc_mode} | {r.worker} | "
+            f"{'on' if r.fast_cycle else 'off'} | {r.median:.1f} | {r.p99:.1f} | {r.p999:.1f} | {r.max:.0f} "
+            f"| {r.own_max:.0f} | {r.over_budget} | {r.own_over_budget} | {r.late_plans} | {r.fast_calls} |"
             for r in results]
     return "\n".join([head, *rows])
 

@@ -125,7 +125,7 @@ def make_options(cfg: Config) -> SimulationOptions:
 
 def make_supervisor(robot: RobotModel | str, path, constraints: str | ConstraintSet = "paper", *,
                     approach: str = "path_consistent", solver: str | None = None, duration: float | None = None,
-                    config: Config | None = None, safe: bool = True, worker="process"):
+                    config: Config | None = None, safe: bool = True, worker="process", fast_cycle: bool = True):
     """A :class:`~safestop.supervisor.Supervisor` for a robot, a path and a constraint set, in one call.
 
     Parameters
@@ -154,6 +154,9 @@ def make_supervisor(robot: RobotModel | str, path, constraints: str | Constraint
         Who plans the stops ahead of time (:mod:`safestop.supervisor.workers`): ``"process"``
         (default: ``update`` stays bounded in time), ``"thread"`` or ``"inline"`` (reproducible
         simulations; ``update`` then plans itself).
+    fast_cycle
+        Run the ordinary cycles compiled (``Supervisor``'s ``fast_cycle``; False: every cycle in
+        Python).
     """
     from safestop.config import default_config
     from safestop.paths.path_dynamics import PathDynamics
@@ -175,4 +178,4 @@ def make_supervisor(robot: RobotModel | str, path, constraints: str | Constraint
     pd = PathDynamics(robot, path)
     planner = make_planner(approach, pd, cs)
     return Supervisor(pd, planner, make_solver_from(cfg, solver), make_supervisor_settings(cfg, duration),
-                      worker=worker)
+                      worker=worker, fast_cycle=fast_cycle)

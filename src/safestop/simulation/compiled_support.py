@@ -16,41 +16,11 @@ solver's, approach's, path's and reference planner's types, the compiled chains)
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class Rule:
-    """The values of one field the compiled cycle implements.
-
-    Attributes
-    ----------
-    allows
-        Whether a value is implemented.
-    supported
-        The implemented values, in words.
-    why
-        What the loop would miss for another value (for the refusal's message).
-    """
-
-    allows: Callable[[object], bool]
-    supported: str
-    why: str = ""
-
-
-def _any(why: str) -> Rule:
-    return Rule(lambda v: True, "any value", why)
-
-
-def _only(value, why: str) -> Rule:
-    return Rule(lambda v: v is value if value is None or isinstance(value, bool) else v == value, repr(value), why)
-
-
-def _one_of(values: tuple, why: str) -> Rule:
-    return Rule(lambda v: any(v is x for x in values), " or ".join(map(repr, values)), why)
-
+from safestop.supervisor.support_rules import Rule
+from safestop.supervisor.support_rules import any_value as _any
+from safestop.supervisor.support_rules import field_refusal as _field_refusal
+from safestop.supervisor.support_rules import one_of as _one_of
+from safestop.supervisor.support_rules import only as _only
 
 #: Read by the loop as a number, or by the Python cycles that take every decision.
 _NUMBER = "a number the loop reads as it is"
@@ -121,20 +91,7 @@ COMPILED: dict[str, dict[str, Rule]] = {
 def field_refusal(obj) -> str:
     """'' when every field of the settings object ``obj`` has a value :data:`COMPILED` lists,
     else why not (an unlisted class, an unclassified field, or a value the loop does not implement)."""
-    name = type(obj).__name__
-    rules = COMPILED.get(name)
-    if rules is None or not dataclasses.is_dataclass(obj):
-        return f"{name} is not on the compiled cycle's list"
-    fields = dataclasses.fields(obj)
-    for f in fields:  # first: a field the list does not know refuses whatever the others are
-        if f.name not in rules:
-            return f"{name}.{f.name} is not classified for the compiled cycle"
-    for f in fields:
-        rule = rules[f.name]
-        value = getattr(obj, f.name)
-        if not rule.allows(value):
-            return f"{rule.why}: {name}.{f.name} = {value!r} (the compiled cycle implements {rule.supported})"
-    return ""
+    return _field_refusal(obj, COMPILED, "compiled cycle")
 
 
 def refusal(sup, options, plant, ctrl) -> str:

@@ -52,6 +52,9 @@ class LatencyResult:
     paths_done: int
     gc_mode: str
     worker: str
+    #: Whether the supervisor ran its ordinary cycles compiled, and how many calls did.
+    fast_cycle: bool = True
+    fast_calls: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -63,7 +66,7 @@ def _percentiles(us: np.ndarray) -> tuple[float, float, float, float]:
 
 def measure(robot: str = "panda", approach: str = "path_consistent", constraints: str = "paper", *,
             seconds: float = 15.0, seeds: tuple[int, ...] = (0,), gc_mode: str = "freeze",
-            worker: str = "process", pace: bool = True) -> LatencyResult:
+            worker: str = "process", pace: bool = True, fast_cycle: bool = True) -> LatencyResult:
     """Drive the safe supervisor for ``seconds`` of calls per seed and time every call.
 
     Parameters
@@ -83,6 +86,8 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
         Who plans the stops ahead (``"process"``, ``"thread"``).
     pace
         Call once per period of the wall clock, as a control loop does (else back to back).
+    fast_cycle
+        Run the ordinary cycles compiled (the supervisor's default; False: every cycle in Python).
     """
     from safestop.config import default_config
     from safestop.factory import make_constraints, make_generator, make_human, make_supervisor
@@ -102,14 +107,14 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     n_per_seed = int(round(seconds / period))
     wall = np.empty(n_per_seed * len(seeds))
     own = np.empty_like(wall)
-    stops = late = done = 0
+    stops = late = done = fast = 0
     budget = None
     k_all = 0
     for seed in seeds:
         n_left, extra = n_per_seed, 0
         while n_left > 0:
             path = gen.sample(seed + 1000 * extra).path
-            sup = make_supervisor(model, path, cs, approach=approach, config=cfg, worker=worker)
+            sup = make_supervisor(model, path, cs, approach=approach, config=cfg, worker=worker, fast_cycle=fast_cycle)
             budget = sup.settings.budget
             q = np.asarray(path.q(0.0), dtype=float)
             gc.collect()
@@ -145,6 +150,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     gc.unfreeze()
             stops += sup.n_stops
             late += sup.n_late_plans
+            fast += sup.n_fast_cycles
             sup.close()
             n_left -= k
             extra += 1
@@ -153,7 +159,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     return LatencyResult(robot, approach, constraints, tuple(seeds), seconds, int(k_all), *_percentiles(wall),
                          *_percentiles(own), int(np.count_nonzero(wall > period * 1e6)),
                          int(np.count_nonzero(wall > b_us)), int(np.count_nonzero(own > b_us)), b_us, stops, late,
-                         done, gc_mode, worker)
+                         done, gc_mode, worker, fast_cycle, fast)
 
 
 def table(results: list[LatencyResult]) -> str:

@@ -57,3 +57,25 @@ def is_danger(margin):
 def resume_clear(danger, margin, hysteresis):
     """Whether a resume check lets the robot resume (or counts towards the resume dwell)."""
     return not danger and margin >= hysteresis
+
+
+#: gamma at or beyond which the robot has reached the end of its path (rounding included).
+END_OF_PATH = 1.0 - 1e-12
+
+
+@formula
+def path_done(gamma):
+    """Whether the law's gamma at this cycle has reached the end of the path (the state ``done``)."""
+    return gamma >= END_OF_PATH
+
+
+@formula
+def data_age(t, stamp):
+    """How old the person's data is at ``t`` [s], never below 0 (S_h counts it)."""
+    return max(t - stamp, 0.0)
+
+
+@formula
+def above_v_h(v, v_h):
+    """Whether a check's S_h used a speed above v_h (the observed one: counted, and noted in a stop)."""
+    return v > v_h * (1.0 + 1e-6)

@@ -57,7 +57,7 @@ class RestMonitor:
                                                 f"(limit {self.limit:.3f} rad/s)")
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def max_abs_diff(x, y):
     """max_i |x_i - y_i| (NaN if any difference is NaN) and its index."""
     worst = 0.0
@@ -72,7 +72,7 @@ def max_abs_diff(x, y):
     return worst, j
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def _add(sums, buf_t, buf_p, idx, sign, t_ref, xref):
     """Add (sign 1) or remove (sign -1) sample ``idx`` to the running sums of the window."""
     tt = buf_t[idx] - t_ref
@@ -87,7 +87,7 @@ def _add(sums, buf_t, buf_p, idx, sign, t_ref, xref):
             sums[1 + i, c, 2] += sign * x * x
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def _rebase(sums, buf_t, buf_p, st, xref):
     """Recompute the sums from the buffer, relative to its oldest time and newest points."""
     cap = buf_t.shape[0]
@@ -105,7 +105,7 @@ def _rebase(sums, buf_t, buf_p, st, xref):
     st[4] = 0.0
 
 
-@njit_or_plain(cache=True)
+@njit_or_plain(cache=True, _nrt=False)
 def _step(buf_t, buf_p, sums, xref, st, t, a, b, gate, max_out, window):
     """Add one observation (time t, axes a, b (m, 3)) to the window; refit its lines.
 

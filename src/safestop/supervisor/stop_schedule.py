@@ -258,6 +258,9 @@ class AheadStops:
         self._generation = 0
         #: Checks whose stop was not planned in time.
         self.n_late = 0
+        self._per_cycle = getattr(worker, "jobs_per_cycle", JOBS_PER_CYCLE)
+        self._forgot: StopSchedule | None = None  # the schedule and index of the last forget_before
+        self._forgot_index = -1
 
     def use(self, law: TimingLaw) -> StopSchedule:
         """The schedule of ``law`` (started at 0): the present one, or a new generation."""
@@ -280,15 +283,18 @@ class AheadStops:
         default :data:`JOBS_PER_CYCLE`, more per call: handing jobs over to another thread or
         process costs the cycle), and take in what the worker finished."""
         sch = self.schedule
-        per_cycle = getattr(self.worker, "jobs_per_cycle", JOBS_PER_CYCLE)
-        jobs = sch.jobs_through(min(index + self.ahead, max(sch.next_request, index) + per_cycle - 1))
-        if jobs:
-            self.worker.submit(jobs)
-        for entry in self.worker.poll():
+        last = min(index + self.ahead, max(sch.next_request, index) + self._per_cycle - 1)
+        if sch.next_request <= last:  # (else there is no job to hand over)
+            self.worker.submit(sch.jobs_through(last))
+        done = self.worker.poll()
+        for entry in done:
             sch.add(entry)
             if entry.counters is not None:
                 self.counters = entry.counters
-        sch.forget_before(index)
+        # Nothing to forget when neither the index nor the entries changed since the last call.
+        if done or self._forgot is not sch or self._forgot_index != index:
+            sch.forget_before(index)
+            self._forgot, self._forgot_index = sch, index
 
     def prime(self, law: TimingLaw) -> None:
         """Plan the first stops of ``law`` now, in the caller's thread, and start the worker

@@ -38,11 +38,15 @@ from safestop.stops.planners import StopPlanner, default_chain, make_planner
 from safestop.stops.solvers import ExactSolver, SQPSolver
 from safestop.stops.time_optimal import TimeOptimalStopProblem
 from safestop.supervisor import cycle
+from safestop.supervisor import fast_cycle as fc
 from safestop.supervisor.causes import NO_REASON, StopCause, StopReason
+from safestop.supervisor.fast_cycle import ORDINARY, FastCycle
+from safestop.supervisor.fast_cycle import refusal as fast_refusal
 from safestop.supervisor.monitors import HumanSpeedMonitor, RestMonitor, TrackingMonitor
 from safestop.supervisor.people import Crowd, HumanObservation, MonitorSettings, People, PersonSpeed
 from safestop.supervisor.planning import StopPlanning
 from safestop.supervisor.settings import SupervisorSettings
+from safestop.supervisor.speed_pool import NOTES
 from safestop.supervisor.stop_schedule import AheadPlanner, AheadStops, ScheduledStop, law_start
 from safestop.supervisor.workers import PlanningWorker, make_worker
 from safestop.timing.laws import HoldLaw, NominalLaw, ResumeLaw, TimingLaw
@@ -63,6 +67,8 @@ _STATES = tuple(State)
 _top_of_cycle, _warm_start_hint = plain(cycle.top_of_cycle), plain(cycle.warm_start_hint)
 _is_danger, _resume_clear = plain(cycle.is_danger), plain(cycle.resume_clear)
 _human_separation = plain(human_separation)
+_path_done, _data_age, _above_v_h = plain(cycle.path_done), plain(cycle.data_age), plain(cycle.above_v_h)
+_F64 = np.dtype(np.float64)
 _CHANGING = (State.REACTING, State.STOPPING, State.RESUMING)
 
 @dataclass
@@ -297,6 +303,12 @@ class Supervisor:
         background thread), ``"inline"``
         (in the ``update`` that asks, released at once: simulations, reproducible) or a
         :class:`~safestop.supervisor.workers.PlanningWorker`. Call :meth:`close` when done.
+    fast_cycle
+        Run the ordinary cycles (moving or resuming, the planned stop ready, no danger, no bad
+        data, no fault, no state change) in one compiled call
+        (:mod:`safestop.supervisor.fast_cycle`), with the same results as the Python cycle's;
+        False: every cycle in Python. Where the fast path does not implement the settings,
+        every cycle runs in Python and :attr:`fast_cycle_refusal` says why.
 
     Notes
     -----
@@ -311,7 +323,7 @@ class Supervisor:
                  settings: SupervisorSettings | None = None, t_prev0: float | None = None,
                  reference: StopPlanner | None = None, reference_every: int = 10, t0: float = 0.0,
                  start_stopped: bool | None = None, worker: str | PlanningWorker = "process",
-                 gamma0: float = 0.0) -> None:
+                 gamma0: float = 0.0, fast_cycle: bool = True) -> None:
         self.pd = pd
         self.path = pd.path
         self.robot = pd.robot
@@ -395,6 +407,11 @@ class Supervisor:
         self._fk_points: np.ndarray | None = None
         self._r_v = self.robot.ssl_radii
         self._eps = 1e-9
+        #: The fast path's attempt at this cycle asked the worker already: (t, index) (see update).
+        self._refilled: tuple[float, int] | None = None
+        self._fast: FastCycle | None = None
+        #: Why the ordinary cycles run in Python ('' when they run compiled).
+        self.fast_cycle_refusal = "switched off (fast_cycle=False)"
         if s.planning == "ahead":
             self._ahead = self._plan_ahead(worker)
             if self.state is State.STOPPED:
@@ -403,6 +420,10 @@ class Supervisor:
                 self._ahead.prime(self.law.shifted(-law_start(self.law)))
             weakref.finalize(self, self._ahead.close)
             self._warm_up()
+        if fast_cycle:
+            self.fast_cycle_refusal = fast_refusal(self, Supervisor)
+            if not self.fast_cycle_refusal:
+                self._fast = FastCycle(self)
 
     @property
     def chain(self):
@@ -541,6 +562,11 @@ class Supervisor:
         self._stop_request = NO_REASON
 
     @property
+    def n_fast_cycles(self) -> int:
+        """Cycles that ran compiled (:mod:`safestop.supervisor.fast_cycle`; 0 without the fast path)."""
+        return self._fast.n_cycles if self._fast is not None else 0
+
+    @property
     def n_late_plans(self) -> int:
         """Checks whose planned stop was not ready (each started a fail-safe stop)."""
         return self._ahead.n_late if self._ahead is not None else 0
@@ -573,6 +599,14 @@ class Supervisor:
         :class:`StopReason` whose cause is fail-safe. This cycle then starts a fail-safe stop
         with it, as for bad data given here.
         """
+        self._refilled = None
+        if self._fast is not None and fault is None:
+            try:
+                out = self._fast_update(t, human, q_measured, qd_measured)
+            except Exception:  # noqa: BLE001 - before it commits anything: the Python cycle decides
+                out = None
+            if out is not None:
+                return out
         t, time_problem = self._checked_time(t)
         q_measured, robot_problem = self._checked_robot_state(q_measured, "joint positions q_measured")
         if qd_measured is not None:
@@ -585,6 +619,110 @@ class Supervisor:
                                 time_problem or robot_problem or fault or self._stop_request, qd_measured)
         except Exception as exc:  # noqa: BLE001 - the control loop must get a command
             return self._emergency(t, StopReason(StopCause.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
+
+    def _fast_update(self, t, human, q, qd) -> SupervisorOutput | None:
+        """This cycle in one compiled call if it is ordinary (:mod:`safestop.supervisor.fast_cycle`),
+        with what :meth:`_update` would return and record; None, with nothing changed that the
+        Python cycle would not change alike, when it is not (or when an input is not of the
+        types the call takes)."""
+        state = self.state
+        if (state is not State.MOVING and state is not State.RESUMING) or self._stop_request or self.fault:
+            return None
+        f = self._fast
+        # The time check of _checked_time: only a call that advances within the watchdog's limit.
+        if not isinstance(t, float):
+            return None
+        t = float(t)
+        if not self._eps < t - self._last_t <= f.late_limit:
+            return None
+        # The types and shapes of _checked_robot_state and _human_problem (the values: the call).
+        # (Compared with a dtype, not with np.float64, which NumPy would convert first.)
+        if type(q) is not np.ndarray or q.dtype != _F64 or q.shape != f.q_shape:
+            return None
+        if qd is not None and (type(qd) is not np.ndarray or qd.dtype != _F64 or qd.shape != f.q_shape):
+            return None
+        if type(human) is not HumanObservation or human.person is not None or human.missing:
+            return None
+        a, b, r, stamp = human.a, human.b, human.radius, human.stamp
+        if (type(a) is not np.ndarray or type(b) is not np.ndarray or type(r) is not np.ndarray
+                or a.dtype != _F64 or b.dtype != _F64 or r.dtype != _F64 or a.ndim != 2
+                or a.shape[1] != 3 or b.shape != a.shape or r.shape != (a.shape[0],) or a.shape[0] == 0
+                or not isinstance(stamp, float)):
+            return None
+        # _ahead_check: the law's schedule, as the Python cycle would take it.
+        law, ahead = self.law, self._ahead
+        sch = ahead.schedule
+        code = STATE_CODES[state]
+        if law is not f.law or code != f.state or sch is not f.schedule:
+            if law is not self._ahead_law or sch is None or sch.law != self._ahead_law0:
+                return None
+            f.set_law(law, code, law_start(law), sch)
+        j = sch.index_for(t - f.start, self._eps)
+        ahead.refill(j)
+        self._refilled = (t, j)
+        e = sch.entries.get(j)
+        if e is None or e.plan is None or e.plan.fault:
+            return None
+        if e is not f.entry:
+            f.set_entry(e)
+        solo = self._solo
+        mon = solo._mon
+        if mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * a.shape[0]):
+            return None
+        middle, entry_point = f.arguments(a.shape[0], mon)
+        # The command's and the zone's arrays: new ones every cycle, as the Python cycle's.
+        nq, n_ssl = f.nq, f.n_ssl
+        cq, cqd, cqdd, r_sz, s_r = np.empty(nq), np.empty(nq), np.empty(nq), np.empty(n_ssl), np.empty(n_ssl)
+        stamp = float(stamp)
+        if mon is not None:
+            entry_point(f.par, f.plan, f.s_s, t, q, qd if qd is not None else q, qd is not None, a, b, r, stamp,
+                        mon._last_stamp, mon._speed, mon._noise, solo._peak, solo._peak_t, 0.0, 0.0, *middle,
+                        cq, cqd, cqdd, r_sz, s_r)
+        else:
+            entry_point(f.par, f.plan, f.s_s, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used,
+                        solo.noise_margin, *middle, cq, cqd, cqdd, r_sz, s_r)
+        o = f.out.tolist()
+        if o[fc.OBSERVED]:  # the speed window took the sample: record it as HumanSpeedMonitor.update does
+            if stamp > mon._last_stamp:
+                mon._last_stamp = stamp
+                event = o[fc.EVENT]
+                if event == 1.0:
+                    mon.outliers += 1
+                elif event == 2.0:
+                    mon.restarts += 1
+            mon._speed, mon._noise = o[fc.SPEED], o[fc.NOISE]
+            # ... and PersonSpeed.observe.
+            solo.estimate, solo.v_used, solo.noise_margin = o[fc.ESTIMATE], o[fc.V], o[fc.NOISE_MARGIN]
+            solo.note, solo._peak, solo._peak_t = NOTES[int(o[fc.NOTE])], o[fc.PEAK], o[fc.PEAK_T]
+        status = int(o[fc.STATUS])
+        if status != ORDINARY:
+            f.n_python[status] += 1
+            return None
+        # The cycle is ordinary: record what _update records.
+        f.n_cycles += 1
+        self._last_t = t
+        if self._rest is not None:
+            self._prev_q, self._prev_q_t = q, t
+        self._crowd = None
+        self._take_speed(solo)
+        p = e.plan
+        v, s_h, margin, dist, age, noise = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST], o[fc.AGE], o[fc.NOISE_MARGIN]
+        if _above_v_h(v, self.settings.separation.human_speed):
+            self.n_speed_checks += 1
+        self._n_checks += 1
+        self._n_flagged_ahead += p.flagged
+        self._keep_braking = p.keep_braking
+        pair = (int(o[fc.K]), int(o[fc.J]))
+        self._last = _Check(p.t_s, f.stop, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON, None,
+                            p.fallback, p.t_solver, s_r, v, age, noise, self._v_note, p.verified, p.verify_added,
+                            e.kept_braking)
+        g = o[fc.G]
+        self._last_command_q = cq
+        self._last_command_gamma = g
+        reason = self.reason
+        return SupervisorOutput(Command(cq, cqd, cqdd, g), Diagnostics(
+            t, state, p.t_s, r_sz, s_h, margin, dist, pair, False, p.flagged and True, 0.0, True, self.human_speed,
+            p.fallback.kind if p.fallback is not None else "", "", reason.cause, reason.detail))
 
     def _checked_time(self, t) -> tuple[float, StopReason]:
         """This cycle's time, and no reason (false) or why the caller's clock cannot be trusted.
@@ -716,7 +854,7 @@ class Supervisor:
         if self._crowd is not None:
             human = self._crowd  # several people: the check tests every one, each with their S_h
         if self.state in (State.MOVING, State.RESUMING):
-            if self.law.state(t)[0] >= 1.0 - 1e-12:
+            if _path_done(self.law.state(t)[0]):
                 self._enter_done()
             else:
                 bad = input_problem or human_bad or speed_bad
@@ -725,7 +863,7 @@ class Supervisor:
                 if bad or chk.danger:
                     self._commit(chk, bad or chk.fault or self._danger(chk, human))
         elif self.state is State.STOPPED:
-            if self._rest_gamma >= 1.0 - 1e-12 and not self.fault:
+            if _path_done(self._rest_gamma) and not self.fault:
                 self._enter_done()
             elif self.fault:
                 self.reason = self.fault
@@ -877,7 +1015,7 @@ class Supervisor:
             reason = reason.with_note("fallback kept: time-optimal braking along the path (shorter than the "
                                       "approach's stop, since the last check with no feasible t_s)")
         v_h = self.settings.separation.human_speed
-        if chk.speed > v_h * (1.0 + 1e-6):
+        if _above_v_h(chk.speed, v_h):
             reason = reason.with_note(f"S_h at {chk.speed:.2f} m/s ({chk.speed_note}, above v_h = {v_h:g} m/s)")
         if reason.cause is StopCause.PERSON_TOO_FAST:
             self.n_speed_stops += 1
@@ -1040,7 +1178,7 @@ class Supervisor:
         # v is v_h, or the observed speed when the human-speed monitor sees the person faster.
         margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
             human if not fault else None, q_measured, g0, r_sz, t, sep.reaction_time, stop.t_s)
-        if v > sep.human_speed * (1.0 + 1e-6):
+        if _above_v_h(v, sep.human_speed):
             self.n_speed_checks += 1
         chk = _Check(t_s, stop, r_sz, s_h, margin, dist, pair, danger, flagged, solve_seconds, law, fault, problem,
                      fallback, t_solver, s_r, v, age, noise, note, verified, added)
@@ -1075,7 +1213,7 @@ class Supervisor:
         """
         if type(human) is not Crowd:
             v, noise = self._v_used, self._noise_margin
-            age = max(t - float(human.stamp), 0.0) if human is not None else 0.0
+            age = _data_age(t, float(human.stamp)) if human is not None else 0.0
             s_h = _human_separation(v, t_reach, t_s, age, noise, self._speed_model)
             return (*self._separation_test(human, q_measured, g0, r_sz, s_h), s_h, v, age, noise, self._v_note)
         crowd = human
@@ -1102,7 +1240,8 @@ class Supervisor:
         sch = a.use(self._ahead_law0)
         u = t - start
         j = sch.index_for(u, self._eps)
-        a.refill(j)
+        if self._refilled != (t, j):  # (else the fast path's attempt at this cycle asked already)
+            a.refill(j)
         e = sch.entries.get(j)
         if self.state is State.STOPPED and not sch.ready_through(a.ahead):
             # At rest nothing is executed: the robot waits for the stops of its first cycles.
@@ -1162,7 +1301,7 @@ class Supervisor:
         r_sz = sep.safety_zone_radii(self._r_v, s_r, e.stopping_distance)
         margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
             human, q_measured, g0, r_sz, t, start + e.brake_time - t, p.t_s)
-        if v > sep.human_speed * (1.0 + 1e-6):
+        if _above_v_h(v, sep.human_speed):
             self.n_speed_checks += 1
         self._n_checks += 1
         self._n_flagged_ahead += p.flagged

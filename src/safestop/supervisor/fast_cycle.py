@@ -1,0 +1,391 @@
+"""The supervisor's ordinary cycle in one compiled call: :meth:`Supervisor.update` at compiled speed.
+
+With the stops planned ahead (``planning = "ahead"``), most cycles of the library's supervisor
+decide nothing: the robot moves (or resumes) under its law, the planned stop of this cycle's
+braking instant is ready, the data are good, nobody is in danger and no monitor fires. Such an
+*ordinary cycle* does the same work whatever the approach: the law's gamma at t, S_r from the
+path table, r_SZ, the person's speed window and S_h, the forward kinematics of the measured
+configuration and the closest pair, the danger test, the command from the path at the law's
+state and the tracking monitor. In Python that is 90-110 us, mostly glue around kernels that
+are compiled already; :func:`ordinary_cycle` does all of it in one compiled call, with the same
+kernels and formulas the Python cycle calls (:mod:`safestop.timing.laws`,
+:mod:`safestop.separation.protective_distance`, :mod:`safestop.supervisor.cycle`, the speed
+window's :func:`~safestop.supervisor.monitors._step`, the path table's swept distance, the
+chain's point kinematics, :func:`~safestop.geometry.distance_kernel.closest_pair`'s kernel, the
+path reference), so its numbers are the Python cycle's, bit for bit.
+
+The call decides whether the cycle is ordinary. When it is not (bad or stale data, a person
+too fast, the end of the path, the end of the resume blend, danger, a tracking fault), it says
+why (:data:`WHY`) and the supervisor runs the cycle in Python from an unchanged state. The
+call changes nothing but its work arrays, with one exception that the Python cycle would make
+alike: when the person's data are good it steps their speed window, exactly as
+``HumanSpeedMonitor.update`` would, and the supervisor records the step; the Python cycle that
+follows sees the stamp already taken (a stamp that is not newer adds nothing) and computes the
+same estimate and S_h speed from it.
+
+Deny by default: the fast path runs only on settings :data:`SUPPORTED` lists field by field
+(:func:`refusal`), for the supervisor class itself (a subclass may change any step), on a
+:class:`~safestop.paths.quintic_path.QuinticPath` with a compiled chain, and Numba is needed.
+Anything else runs every cycle in Python, and :attr:`Supervisor.fast_cycle_refusal` says why.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safestop.numba_support import optional_njit
+from safestop.supervisor.support_rules import Rule, any_value, field_refusal, one_of, only
+
+njit = optional_njit()
+
+#: What :func:`ordinary_cycle` found (``out[STATUS]``): the cycle is ordinary, or why the
+#: Python cycle must run it.
+ORDINARY, ROBOT_STATE, HUMAN_DATA, END_OF_PATH, END_OF_BLEND, TOO_FAST, DANGER, TRACKING = range(8)
+WHY = ("ordinary", "measured robot state not finite", "human data not finite, negative, stale or from the future",
+       "end of the path", "end of the resume blend", "person too fast", "danger", "tracking error")
+
+# The constants (``par``): set at set-up.
+(P_EPS, P_MAX_AGE, P_XI, P_V_H, P_V_MAX, P_GATE, P_MAX_OUT, P_WINDOW, P_MIN_SAMPLES, P_MIN_SPAN, P_NOISE_FACTOR,
+ P_MEMORY, P_SPEED_MODEL, P_MONITOR, P_TRACKING, P_TRACKING_LIMIT, P_H) = range(17)
+N_PAR = 17
+# The law and the planned stop (``plan``): set when either changes.
+(L_KIND, L_T0, L_G0, L_RATE, L_BLEND, L_STATE, L_RESUME_END, E_GAMMA, E_TS, E_BRAKE_AT) = range(10)
+N_PLAN = 10
+#: The law codes of ``plan[L_KIND]``.
+LAW_NOMINAL, LAW_RESUME = 0, 1
+# What the call found (``out``).
+(STATUS, G, GD, GDD, MARGIN, K, J, DIST, S_H, AGE, V, NOISE_MARGIN, ESTIMATE, NOTE, EVENT, OBSERVED, SPEED, NOISE,
+ PEAK, PEAK_T) = range(20)
+N_OUT = 20
+#: Values larger than this in the inputs are not taken (their sums could overflow, which the
+#: Python cycle's finiteness test of the sums would reject): such a cycle runs in Python.
+_HUGE = 1e150
+
+_NUMBER = "a number the fast path reads as it is"
+_PYTHON = "used only by the cycles that decide something, which run in Python"
+_PLANNED = "read by the planning of the stops, whose results the fast path takes as they are"
+
+#: For each settings class, every field and the values the fast path implements.
+SUPPORTED: dict[str, dict[str, Rule]] = {
+    "SupervisorSettings": {
+        "period": any_value("the watchdog's limit, read in the fast path's time check"),
+        "separation": any_value("checked field by field (SeparationParameters)"),
+        "nominal_rate": any_value("read from the timing law"),
+        "resume_blend": any_value("read from the timing law"),
+        "max_data_age": any_value(_NUMBER),
+        "resume_hysteresis": any_value(_PYTHON + " (the resume check at rest)"),
+        "resume_dwell": any_value(_PYTHON + " (the resume check at rest)"),
+        "start_stopped": any_value(_PYTHON),
+        "fallback": any_value(_PLANNED),
+        "verified_stops": any_value(_PLANNED),
+        "tracking_limit": any_value(_NUMBER + " (None: no tracking monitor)"),
+        "rest_speed_limit": any_value("the rest monitor checks at rest only, in Python; the fast path keeps "
+                                      "its joint-speed history"),
+        "human_speed_max": any_value(_NUMBER + " (None: no speed window)"),
+        "human_speed_window": any_value("read from the speed window"),
+        "human_speed_memory": any_value(_NUMBER),
+        "human_noise_factor": any_value(_NUMBER),
+        "planning": only("ahead", "the fast path reads the stops planned ahead; a stop planned in the cycle "
+                         "is a solve"),
+        "plan_spacing": any_value(_PLANNED),
+        "plan_horizon": any_value(_PLANNED),
+        "watchdog_periods": any_value("the watchdog's limit, read in the fast path's time check"),
+        "extrapolated_cycles": any_value(_PYTHON + " (a late call)"),
+        "budget": any_value("counted by the latency measures, not by the cycle"),
+    },
+    "SeparationParameters": {
+        "reaction_time": any_value(_PLANNED + " (the braking instants)"),
+        "human_speed": any_value(_NUMBER),
+        "xi": any_value(_NUMBER),
+        "speed_model": one_of(("constant", "iso13855"), "the fast path takes its code (human_separation)"),
+    },
+}
+
+
+def refusal(sup, supervisor_class: type) -> str:
+    """Why the supervisor ``sup`` cannot run its ordinary cycles compiled ('' when it can);
+    ``supervisor_class`` is :class:`~safestop.supervisor.Supervisor` itself."""
+    from safestop.paths.quintic_path import QuinticPath
+
+    if njit is None:
+        return "Numba is not available (or SAFESTOP_NO_NUMBA is set)"
+    if type(sup) is not supervisor_class:
+        return f"a subclass of Supervisor ({type(sup).__name__}) may change any step of the cycle"
+    s = sup.settings
+    for obj in (s, s.separation):
+        why = field_refusal(obj, SUPPORTED, "supervisor's fast path")
+        if why:
+            return why
+    if type(sup.path) is not QuinticPath:
+        return f"path type {type(sup.path).__name__} (the fast path evaluates QuinticPath's quintic segments)"
+    if sup.chain is None:
+        return "no compiled kinematic chain for this robot"
+    return ""
+
+
+if njit is not None:
+    from safestop.geometry.distance_kernel import _FLOOR, _PAR2, _closest
+    from safestop.paths.path_dynamics import _swept_into
+    from safestop.paths.quintic_path import _reference_into
+    from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch_into
+    from safestop.separation.protective_distance import human_separation, zone_radius
+    from safestop.supervisor.cycle import data_age, is_danger, path_done, top_of_cycle
+    from safestop.supervisor.monitors import _step, max_abs_diff, window_filled
+    from safestop.supervisor.speed_pool import speed_choice
+    from safestop.timing.laws import nominal_state, resume_state
+
+    @njit(cache=True, _nrt=False)
+    def _copy_rows(dst, src):
+        """Copy the (n, 3) ``src`` into ``dst``; False at a value that is not finite or above
+        :data:`_HUGE` in size."""
+        for i in range(src.shape[0]):
+            for c in range(3):
+                x = src[i, c]
+                if not abs(x) <= _HUGE:
+                    return False
+                dst[i, c] = x
+        return True
+
+    @njit(cache=True, _nrt=False)
+    def _copy_vector(dst, src, lo):
+        """Copy the (n,) ``src`` into ``dst``; False at a value that is not finite, above
+        :data:`_HUGE` or below ``lo``."""
+        for i in range(src.shape[0]):
+            x = src[i]
+            if not (lo <= x <= _HUGE):
+                return False
+            dst[i] = x
+        return True
+
+    @njit(cache=True, _nrt=False)
+    def ordinary_cycle(par, plan, s_s, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak, peak_t,
+                       v_used, noise_margin, buf_t, buf_p, sums, xref, st, w_table, waypoints, delta, chain, points,
+                       ssl_index, r_v, qc, qdc, hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, cq, cqd, cqdd, r_sz,
+                       s_r):
+        """The supervisor's cycle at ``t`` while moving or resuming, if it is ordinary.
+
+        ``par`` holds the constants, ``plan`` the law and the planned stop of this cycle's braking
+        instant (``P_*``, ``L_*``, ``E_*``), ``s_s`` its stopping distances. ``q`` (``qd`` when
+        ``has_qd``) is the measured state, ``ha``, ``hb``, ``hr`` and ``stamp`` the person's data,
+        then the person's speed state: the window's last stamp, speed and noise, the peak speed and
+        its time, and the speed and noise margin S_h uses (read without the speed window), and the
+        window's arrays (``HumanSpeedMonitor``'s). Then the path's and the robot's tables and the
+        work arrays (``qc`` .. ``off_b``: the inputs' contiguous copies, the kinematics' and the
+        test's).
+
+        Writes ``out``: ``STATUS`` (:data:`ORDINARY` or why not, :data:`WHY`) and the check's and
+        the speed window's figures; for an ordinary cycle, the command (q, qd, qdd) into ``cq``,
+        ``cqd``, ``cqdd`` and r_SZ and S_r into ``r_sz`` and ``s_r``. With ``out[OBSERVED]`` the speed
+        window took the sample (``out[EVENT]``, ``SPEED``, ``NOISE``, ``PEAK``, ``PEAK_T``, ...:
+        what the monitor and the person record), whatever the status.
+        """
+        eps = par[P_EPS]
+        out[OBSERVED] = 0.0
+        # The data checks of Supervisor.update (no traceback, no silently wrong number: any doubt
+        # is a cycle for the Python path, which names the problem).
+        if not _copy_vector(qc, q, -_HUGE) or (has_qd and not _copy_vector(qdc, qd, -_HUGE)):
+            out[STATUS] = ROBOT_STATE
+            return
+        age = t - stamp
+        if not (_copy_rows(hac, ha) and _copy_rows(hbc, hb) and _copy_vector(hrc, hr, 0.0)
+                and -eps <= age <= par[P_MAX_AGE] + eps):
+            out[STATUS] = HUMAN_DATA
+            return
+        # Supervisor._update: the transition at the top of a resuming cycle, the end of the path.
+        state = int(plan[L_STATE])
+        if top_of_cycle(state, t, math.inf, math.inf, plan[L_RESUME_END], eps) != state:
+            out[STATUS] = END_OF_BLEND
+            return
+        if plan[L_KIND] == LAW_NOMINAL:
+            g, gd, gdd = nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
+        else:
+            g, gd, gdd = resume_state(plan[L_T0], plan[L_G0], plan[L_RATE], plan[L_BLEND], t)
+        out[G], out[GD], out[GDD] = g, gd, gdd
+        if path_done(g) or not g == g:  # (NaN: the Python cycle decides)
+            out[STATUS] = END_OF_PATH
+            return
+        # The human-speed monitor (HumanSpeedMonitor.update and PersonSpeed.observe).
+        if par[P_MONITOR] != 0.0:
+            event = 0
+            if stamp > last_stamp:
+                sp, ns, event = _step(buf_t, buf_p, sums, xref, st, stamp, hac, hbc, par[P_GATE], par[P_MAX_OUT],
+                                      par[P_WINDOW])
+                if sp >= 0.0:
+                    speed, noise = sp, ns
+                last_stamp = stamp
+            est = speed if window_filled(buf_t, st, par[P_MIN_SAMPLES], par[P_MIN_SPAN]) else math.nan
+            v_used, noise_margin, note, peak, peak_t = speed_choice(est, noise, par[P_V_H], par[P_V_MAX],
+                                                                    par[P_NOISE_FACTOR], par[P_MEMORY], peak,
+                                                                    peak_t, stamp)
+            out[OBSERVED] = 1.0
+            out[EVENT] = event
+            out[SPEED] = speed
+            out[NOISE] = noise
+            out[PEAK] = peak
+            out[PEAK_T] = peak_t
+            out[ESTIMATE] = est
+            out[NOTE] = note
+            out[V] = v_used
+            out[NOISE_MARGIN] = noise_margin
+            if est > par[P_V_MAX]:
+                out[STATUS] = TOO_FAST
+                return
+        # Supervisor._scheduled_check: the zone of the planned stop and the SSM test.
+        _swept_into(w_table, par[P_H], g, plan[E_GAMMA], s_r)
+        for i in range(r_sz.shape[0]):
+            r_sz[i] = zone_radius(r_v[i], s_r[i], s_s[i], par[P_XI])
+        age = data_age(t, stamp)
+        s_h = human_separation(v_used, plan[E_BRAKE_AT] - t, plan[E_TS], age, noise_margin, int(par[P_SPEED_MODEL]))
+        for j in range(hrc.shape[0]):
+            off_b[j] = hrc[j] + s_h
+        nq = qc.shape[0]
+        point_kinematics_batch_into(chain, points, qc.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY,
+                                    dkin)
+        margin, k, j, dist = _closest(pos[0], ssl_index, hac, hbc, r_sz, off_b, _PAR2, _FLOOR)
+        out[MARGIN], out[K], out[J], out[DIST], out[S_H], out[AGE] = margin, k, j, dist, s_h, age
+        out[V], out[NOISE_MARGIN] = v_used, noise_margin
+        if is_danger(margin) or not margin == margin:
+            out[STATUS] = DANGER
+            return
+        # Supervisor._command and the tracking monitor.
+        _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
+        if par[P_TRACKING] != 0.0:
+            worst, _ = max_abs_diff(qc, cq)
+            if not worst <= par[P_TRACKING_LIMIT]:
+                out[STATUS] = TRACKING
+                return
+        out[STATUS] = ORDINARY
+
+
+__all__ = ["SUPPORTED", "WHY", "ordinary_cycle", "refusal"]
+
+
+class FastCycle:
+    """What :func:`ordinary_cycle` needs of one supervisor, prebuilt: the constants, the tables,
+    the work arrays and the compiled entry point for their types.
+
+    The dispatcher of a compiled function types every argument at every call (tens of
+    microseconds for some forty arguments); the entry point of the overload does not. The
+    law's and the planned stop's figures are written when the law or the stop changes
+    (:meth:`set_law`, :meth:`set_entry`), the work arrays of the person's SSLs when their number
+    changes (:meth:`arguments`).
+
+    Parameters
+    ----------
+    sup
+        The supervisor (one that :func:`refusal` accepts).
+    """
+
+    def __init__(self, sup) -> None:
+        from safestop.robot.kernels import point_kinematics_workspace
+
+        s, sep, robot = sup.settings, sup.settings.separation, sup.robot
+        nq, n_ssl = robot.nq, robot.n_ssl
+        self.nq, self.n_ssl = nq, n_ssl
+        self.q_shape = (nq,)
+        mon = sup._solo.monitor
+        par = np.zeros(N_PAR)
+        par[P_EPS] = sup._eps
+        par[P_MAX_AGE] = s.max_data_age
+        par[P_XI] = sep.xi
+        par[P_V_H] = sep.human_speed
+        par[P_SPEED_MODEL] = sep.speed_model_code
+        par[P_MONITOR] = mon is not None
+        if mon is not None:
+            par[P_V_MAX] = s.human_speed_max
+            par[P_GATE], par[P_MAX_OUT], par[P_WINDOW] = mon.gate, float(mon.max_outliers), mon.window
+            par[P_MIN_SAMPLES], par[P_MIN_SPAN] = float(mon.min_samples), mon.min_span
+        par[P_NOISE_FACTOR] = s.human_noise_factor
+        par[P_MEMORY] = s.human_speed_memory
+        par[P_TRACKING] = s.tracking_limit is not None
+        par[P_TRACKING_LIMIT] = s.tracking_limit if s.tracking_limit is not None else math.inf
+        par[P_H] = float(sup.pd.h)
+        self.par = par
+        self.plan = np.full(N_PLAN, math.nan)
+        self.s_s = np.zeros(n_ssl)
+        #: The watchdog's limit [s] and the time tolerance, as the Python cycle's time check uses them.
+        self.late_limit = sup.late_call_limit + sup._eps
+        chain, path = sup.chain, sup.path
+        self.tables = (np.ascontiguousarray(sup.pd.W, dtype=float), np.ascontiguousarray(path.waypoints, dtype=float),
+                       np.ascontiguousarray(path.delta, dtype=float), chain._table, chain._points,
+                       np.ascontiguousarray(robot.ssl_point_index, dtype=np.int64),
+                       np.ascontiguousarray(robot.ssl_radii, dtype=float))
+        n_pts = chain._points.shape[0]
+        self._robot_work = (np.empty(nq), np.empty(nq))
+        self._kin_work = (np.empty((1, n_pts, 3)), np.empty((1, n_pts, 3)), np.zeros(nq),
+                          point_kinematics_workspace(chain._table.shape[0]))
+        self.out = np.zeros(N_OUT)
+        self._no_window = (np.zeros(3), np.zeros((3, 2, 3)), np.zeros((3, 3, 3)), np.zeros((2, 3)), np.zeros(5))
+        #: The law, state and schedule that ``plan`` holds (None: none yet).
+        self.law = self.state = self.schedule = None
+        #: The law's start [s], and the planned stop ``plan`` holds with its stop in absolute time.
+        self.start = math.nan
+        self.entry = self.stop = None
+        self._m = -1
+        self._window = None
+        self._human_work: tuple = ()
+        self._entry_point = None
+        #: Cycles run compiled, and the cycles that went to Python after a call, by :data:`WHY`.
+        self.n_cycles = 0
+        self.n_python = [0] * len(WHY)
+
+    def set_law(self, law, state_code: int, start: float, schedule) -> None:
+        """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state's code, the law's
+        start and its schedule."""
+        from safestop.timing.laws import NominalLaw
+
+        pl = self.plan
+        if type(law) is NominalLaw:
+            pl[L_KIND], pl[L_T0], pl[L_G0], pl[L_RATE], pl[L_BLEND] = LAW_NOMINAL, law.t0, law.gamma0, law.rate, 0.0
+            pl[L_RESUME_END] = math.inf
+        else:
+            pl[L_KIND], pl[L_T0], pl[L_G0], pl[L_RATE], pl[L_BLEND] = (LAW_RESUME, law.t_start, law.gamma0, law.rate,
+                                                                       law.blend)
+            # As Supervisor._update computes it.
+            pl[L_RESUME_END] = law.t_start + law.blend if state_code == 4 else math.inf
+        pl[L_STATE] = state_code
+        self.law, self.state, self.start, self.schedule = law, state_code, start, schedule
+        self.entry = None
+
+    def set_entry(self, entry) -> None:
+        """The planned stop of this cycle's braking instant (a ``ScheduledStop`` of the schedule)."""
+        pl = self.plan
+        pl[E_GAMMA] = entry.gamma
+        pl[E_TS] = entry.plan.t_s
+        pl[E_BRAKE_AT] = self.start + entry.brake_time  # (as Supervisor._scheduled_check adds them)
+        self.s_s[:] = entry.stopping_distance
+        self.entry, self.stop = entry, entry.stop(self.start)
+
+    def arguments(self, m: int, mon) -> tuple:
+        """The arguments after the person's data and the entry point, for ``m`` human SSLs and
+        the speed window ``mon`` (None: none)."""
+        if m == self._m and (mon is None or mon._buf_p is self._window[1]):
+            return self._middle, self._entry_point  # (the window's arrays change only with buf_p)
+        window = (mon._buf_t, mon._buf_p, mon._sums, mon._xref, mon._st) if mon is not None else self._no_window
+        if m != self._m or self._window is None or any(x is not y for x, y in zip(window, self._window)):
+            self._m, self._window = m, window
+            hum = (np.empty((m, 3)), np.empty((m, 3)), np.empty(m))
+            self._middle = (*window, *self.tables, *self._robot_work, *hum, *self._kin_work, np.empty(m), self.out)
+            self._entry_point = self._entry_point or self._compile()
+        return self._middle, self._entry_point
+
+    def _compile(self):
+        """The entry point of :func:`ordinary_cycle` for the types of its arguments (compiled, or
+        loaded from Numba's cache, once per process)."""
+        import numba
+        from numba import types
+
+        f8 = types.float64
+        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
+        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.s_s), f8, any1, any1,
+                types.boolean, any2, any2, any1, *(f8,) * 8)
+        tail = (numba.typeof(np.empty(self.nq)),) * 5
+        sig = (*head, *(numba.typeof(x) for x in self._middle), *tail)
+        if sig not in ordinary_cycle.overloads:
+            ordinary_cycle.compile(sig)
+        return ordinary_cycle.get_overload(sig)
+
+
+__all__ += ["FastCycle"]

@@ -1,0 +1,275 @@
+"""The supervisor's compiled ordinary cycle gives the Python cycle's results, bit for bit.
+
+Two supervisors of the same robot, path and settings, one with the fast path
+(``fast_cycle=True``, the default) and one without, get the same inputs cycle by cycle: the
+walking person of the default configuration (who comes close enough for stops and resumes),
+and bad data, late calls and a tracking fault at chosen cycles. Every cycle's command and
+diagnostics must have the same bits, and the counters the same values. The reference is the
+Python cycle (the supervisor as it runs without the fast path), not the kernel's own code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from safestop.numba_support import optional_njit
+from safestop.separation import SeparationParameters
+from safestop.supervisor import HumanObservation, State, Supervisor, SupervisorSettings
+from safestop.supervisor import fast_cycle as fc
+
+pytestmark = pytest.mark.skipif(optional_njit() is None, reason="the fast path needs Numba")
+
+PERIOD = 1e-3
+
+
+@pytest.fixture(scope="module")
+def world():
+    """The default configuration's generator and walking person."""
+    from safestop.config import default_config
+    from safestop.factory import make_generator, make_human
+
+    cfg = default_config()
+    return cfg, make_generator, make_human(cfg)
+
+
+def _pair(world, robot="panda", approach="path_consistent", seed=0, constraints="paper", **supervisor_settings):
+    """The same supervisor twice: with the fast path and without (the planning inline, reproducible)."""
+    from safestop.factory import make_constraints, make_supervisor
+    from safestop.robot.bundled import load_robot
+
+    cfg, make_generator, _ = world
+    model = load_robot(robot)
+    path = make_generator(cfg, model).sample(seed).path
+    cs = make_constraints(cfg, model, constraints)
+    out = []
+    for fast in (True, False):
+        sup = make_supervisor(model, path, cs, approach=approach, config=cfg, worker="inline", fast_cycle=fast)
+        if supervisor_settings:  # (the settings are read at construction: build it again with them)
+            s = dataclasses.replace(sup.settings, **supervisor_settings)
+            sup.close()
+            sup = Supervisor(sup.pd, sup.planner, sup.solver, s, worker="inline", fast_cycle=fast)
+        out.append(sup)
+    assert out[0].fast_cycle_refusal == "", out[0].fast_cycle_refusal
+    assert out[1].fast_cycle_refusal.startswith("switched off")
+    return out
+
+
+def _bits(x) -> bytes:
+    return np.asarray(x, dtype=float).tobytes()
+
+
+def _same_output(a, b, k: int) -> None:
+    """Command and diagnostics of one cycle: the same bits (NaN and the sign of zero included)."""
+    for name in ("q", "qd", "qdd", "gamma"):
+        assert _bits(getattr(a.command, name)) == _bits(getattr(b.command, name)), (k, "command", name)
+    for f in dataclasses.fields(a.diagnostics):
+        x, y = getattr(a.diagnostics, f.name), getattr(b.diagnostics, f.name)
+        if isinstance(x, (float, np.ndarray)) or isinstance(y, (float, np.ndarray)):
+            assert _bits(x) == _bits(y), (k, f.name, x, y)
+        else:
+            assert x == y and type(x) is type(y), (k, f.name, x, y)
+
+
+def _counters(sup) -> dict:
+    c = sup.counters()
+    del c["verify_seconds"]  # (wall time)
+    return {**c, "stops": sup.n_stops, "late": sup.n_late_plans, "flagged": sup.n_flagged,
+            "speed_checks": sup.n_speed_checks, "checks": sup._n_checks, "fault": sup.fault.text,
+            "starts": [s.t_start for s in sup.stops], "human_speed": _bits(sup.human_speed)}
+
+
+#: What can go wrong in a cycle's inputs, as a function of (t, observation, q) -> the same, changed.
+def _nan_human(t, obs, q):
+    a = obs.a.copy()
+    a[0, 1] = math.nan
+    return t, HumanObservation(a, obs.b, obs.radius, obs.stamp), q
+
+
+def _stale(t, obs, q):
+    return t, HumanObservation(obs.a, obs.b, obs.radius, t - 0.05), q
+
+
+def _future(t, obs, q):
+    return t, HumanObservation(obs.a, obs.b, obs.radius, t + 0.01), q
+
+
+def _missing(t, obs, q):
+    return t, None, q
+
+
+def _negative_radius(t, obs, q):
+    r = obs.radius.copy()
+    r[-1] = -0.1
+    return t, HumanObservation(obs.a, obs.b, r, obs.stamp), q
+
+
+def _huge_human(t, obs, q):
+    a = obs.a.copy()
+    a[0, 0] = 1e200  # finite, but the Python cycle's sum of the data may overflow: the fast path leaves it
+    return t, HumanObservation(a, obs.b, obs.radius, obs.stamp), q
+
+
+def _nan_q(t, obs, q):
+    q = q.copy()
+    q[1] = math.nan
+    return t, obs, q
+
+
+def _list_q(t, obs, q):
+    return t, obs, list(q)
+
+
+def _tracking(t, obs, q):
+    return t, obs, q + 0.05
+
+
+def _numpy_time(t, obs, q):
+    return np.float64(t), obs, q
+
+
+def _malformed(t, obs, q):
+    return t, HumanObservation(obs.a[:, :2], obs.b[:, :2], obs.radius, obs.stamp), q
+
+
+def _strided(t, obs, q):
+    qq = np.empty(2 * q.shape[0])
+    qq[::2] = q
+    a = np.asfortranarray(obs.a)
+    return t, HumanObservation(a, obs.b, obs.radius, obs.stamp), qq[::2]
+
+
+FAULTS = {f.__name__[1:]: f for f in (_nan_human, _stale, _future, _missing, _negative_radius, _huge_human, _nan_q,
+                                        _list_q, _tracking, _numpy_time, _malformed, _strided)}
+#: Faults of the clock: the call comes this many periods late (a jump), or at the same time again.
+LATE, REPEAT = "late", "repeat"
+
+
+def _drive(pair, person, n: int, events: dict | None = None, qd: bool = False) -> list:
+    """Run both supervisors ``n`` cycles with ideal tracking (each measures its own last command);
+    ``events`` maps a cycle to a fault of :data:`FAULTS`, :data:`LATE` or :data:`REPEAT`, or
+    ``"reset"`` (an operator's acknowledgement of a latched fault). Returns the fast side's states."""
+    events = events or {}
+    qs = [np.asarray(s.path.q(0.0), dtype=float) for s in pair]
+    t_shift = 0.0
+    states = []
+    for k in range(n):
+        ev = events.get(k)
+        if ev == LATE:
+            t_shift += 4 * PERIOD
+        t = k * PERIOD + t_shift
+        if ev == REPEAT:
+            t -= PERIOD
+            t_shift -= PERIOD
+        h = person.ssls(t)
+        outs = []
+        for sup, q in zip(pair, qs, strict=True):
+            if ev == "reset":
+                sup.reset_faults()
+            tt, obs, qq = t, HumanObservation(h.a, h.b, h.radius, t), q
+            if ev in FAULTS:
+                tt, obs, qq = FAULTS[ev](tt, obs, qq)
+            outs.append(sup.update(tt, obs, qq, np.zeros_like(q) if qd else None))
+        _same_output(outs[0], outs[1], k)
+        qs = [o.command.q for o in outs]
+        states.append(outs[0].diagnostics.state)
+        if outs[0].diagnostics.state is State.DONE:
+            break
+    assert _counters(pair[0]) == _counters(pair[1])
+    return states
+
+
+def _stops_and_resumes(states) -> tuple[int, int]:
+    s = [x.value for x in states]
+    stops = sum(a != "reacting" and b == "reacting" for a, b in zip(s, s[1:]))
+    resumes = sum(a == "stopped" and b == "resuming" for a, b in zip(s, s[1:]))
+    return stops, resumes
+
+
+@pytest.mark.parametrize(("robot", "approach", "seed"), [
+    ("panda", "path_consistent", 0), ("panda", "quintic", 1), ("ur5", "path_consistent", 2), ("xarm7", "quintic", 0),
+])
+def test_the_fast_path_gives_the_python_cycles_results_through_stops_and_resumes(world, robot, approach, seed):
+    pair = _pair(world, robot, approach, seed)
+    try:
+        states = _drive(pair, world[2], 6000)
+        f = pair[0]._fast
+        moving = sum(s in (State.MOVING, State.RESUMING) for s in states)
+        assert f.n_cycles > 0.9 * moving  # most cycles of the motion ran compiled ...
+        stops, resumes = _stops_and_resumes(states)
+        assert stops > 0 and resumes > 0  # ... through stops and resumes, which went to Python
+        assert f.n_python[fc.DANGER] > 0
+    finally:
+        for s in pair:
+            s.close()
+
+
+def test_bad_data_late_calls_and_a_tracking_fault_give_the_python_cycles_results(world):
+    pair = _pair(world, "panda", "path_consistent", 0)
+    try:
+        start = 1500  # moving by then
+        events = {start + 40 * i: name for i, name in enumerate(FAULTS)}
+        events.update({start + 700: LATE, start + 760: REPEAT, start + 900: "tracking", start + 1300: "reset"})
+        _drive(pair, world[2], start + 2500, events)
+        f = pair[0]._fast
+        assert f.n_python[fc.HUMAN_DATA] > 0 and f.n_python[fc.TRACKING] > 0 and f.n_python[fc.ROBOT_STATE] > 0
+        assert pair[0].n_tracking_faults == 1
+    finally:
+        for s in pair:
+            s.close()
+
+
+def test_a_measured_joint_speed_and_the_monitors_off_give_the_python_cycles_results(world):
+    pair = _pair(world, "ur5", "quintic", 3, tracking_limit=None, rest_speed_limit=None, human_speed_max=None,
+                 separation=SeparationParameters(speed_model="constant"))
+    try:
+        states = _drive(pair, world[2], 4000, qd=True)
+        assert pair[0]._fast.n_cycles > 0.5 * sum(s in (State.MOVING, State.RESUMING) for s in states)
+    finally:
+        for s in pair:
+            s.close()
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(events=st.dictionaries(st.integers(1000, 3500), st.sampled_from([*FAULTS, LATE, REPEAT, "reset"]),
+                              max_size=25))
+def test_any_schedule_of_faults_gives_the_python_cycles_results(world, events):
+    pair = _pair(world, "panda", "quintic", 0)
+    try:
+        _drive(pair, world[2], 3600, events)
+    finally:
+        for s in pair:
+            s.close()
+
+
+# --- deny by default ------------------------------------------------------------------------
+def test_every_field_of_the_settings_is_classified_for_the_fast_path():
+    for cls in (SupervisorSettings, SeparationParameters):
+        fields = {f.name for f in dataclasses.fields(cls)}
+        assert fields == set(fc.SUPPORTED[cls.__name__]), cls.__name__
+
+
+def test_a_new_setting_planning_in_the_cycle_and_a_subclass_run_every_cycle_in_python(panda, path_dynamics):
+    from safestop.stops import ExactSolver, constraint_set, make_planner
+
+    planner = make_planner("path_consistent", path_dynamics, constraint_set("paper", panda))
+    new = dataclasses.make_dataclass("SupervisorSettings", [("new_knob", float, 0.0)], bases=(SupervisorSettings,),
+                                     frozen=True)
+    sup = Supervisor(path_dynamics, planner, ExactSolver(), new(), worker="inline")
+    assert sup.fast_cycle_refusal == "SupervisorSettings.new_knob is not classified for the supervisor's fast path"
+    assert sup._fast is None
+    sup.close()
+    sup = Supervisor(path_dynamics, planner, ExactSolver(), SupervisorSettings(planning="in_cycle"))
+    assert "planning" in sup.fast_cycle_refusal and sup._fast is None
+
+    class Mine(Supervisor):
+        pass
+
+    sup = Mine(path_dynamics, planner, ExactSolver(), SupervisorSettings(), worker="inline")
+    assert "subclass" in sup.fast_cycle_refusal and sup._fast is None
+    sup.close()
