@@ -57,7 +57,8 @@ def main() -> None:
                             print(f"  {robot} {approach} {cs} gc={gc_mode} worker={worker} fast={fast}: median "
                                   f"{r.median:.1f} us, p99.9 {r.p999:.0f} us, max {r.max:.0f} us, own max "
                                   f"{r.own_max:.0f} us, {r.over_budget} over the budget ({r.own_over_budget} own), "
-                                  f"{r.fast_calls} of {r.calls} calls compiled", flush=True)
+                                  f"{r.fast_calls} of {r.calls} calls compiled (median {r.fast_median:.1f} us)",
+                                  flush=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"\n{len(results)} combinations in {time.perf_counter() - t0:.0f} s; load {load[0]:.2f} at the end\n")
     variants = len(args.gc_modes) > 1 or len(args.workers) > 1 or len(args.fast_cycle) > 1
@@ -66,10 +67,11 @@ def main() -> None:
 
 def _variant_table(results) -> str:
     head = ("| robot | approach | set | gc | worker | fast | median | p99 | p99.9 | max | own max | > budget "
-            "| own > budget | late plans | compiled calls |\n" + "|---" * 15 + "|")
+            "| own > budget | late plans | compiled calls | their median |\n" + "|---" * 16 + "|")
     rows = [f"| {r.robot} | {r.approach} | {r.constraints} | {r.gc_mode} | {r.worker} | "
             f"{'on' if r.fast_cycle else 'off'} | {r.median:.1f} | {r.p99:.1f} | {r.p999:.1f} | {r.max:.0f} "
-            f"| {r.own_max:.0f} | {r.over_budget} | {r.own_over_budget} | {r.late_plans} | {r.fast_calls} |"
+            f"| {r.own_max:.0f} | {r.over_budget} | {r.own_over_budget} | {r.late_plans} | {r.fast_calls} "
+            f"| {r.fast_median:.1f} |"
             for r in results]
     return "\n".join([head, *rows])
 

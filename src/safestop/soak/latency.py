@@ -52,9 +52,11 @@ class LatencyResult:
     paths_done: int
     gc_mode: str
     worker: str
-    #: Whether the supervisor ran its ordinary cycles compiled, and how many calls did.
+    #: Whether the supervisor ran its ordinary cycles compiled, how many calls did, and their
+    #: median (wall clock; NaN for none).
     fast_cycle: bool = True
     fast_calls: int = 0
+    fast_median: float = math.nan
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -107,6 +109,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     n_per_seed = int(round(seconds / period))
     wall = np.empty(n_per_seed * len(seeds))
     own = np.empty_like(wall)
+    compiled = np.zeros(wall.shape, dtype=bool)
     stops = late = done = fast = 0
     budget = None
     k_all = 0
@@ -130,10 +133,12 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     t = k * period
                     h = human.ssls(t)
                     obs = HumanObservation(h.a, h.b, h.radius, t)
+                    n_fast = sup.n_fast_cycles
                     c0, p0 = clock(), cpu()
                     out = sup.update(t, obs, q)
                     p1, c1 = cpu(), clock()
                     wall[k_all], own[k_all] = (c1 - c0) / 1e3, (p1 - p0) / 1e3
+                    compiled[k_all] = sup.n_fast_cycles > n_fast
                     k_all += 1
                     k += 1
                     q = out.command.q
@@ -154,12 +159,13 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
             sup.close()
             n_left -= k
             extra += 1
-    wall, own = wall[:k_all], own[:k_all]
+    wall, own, compiled = wall[:k_all], own[:k_all], compiled[:k_all]
+    fast_median = float(np.median(wall[compiled])) if compiled.any() else math.nan
     b_us = budget * 1e6
     return LatencyResult(robot, approach, constraints, tuple(seeds), seconds, int(k_all), *_percentiles(wall),
                          *_percentiles(own), int(np.count_nonzero(wall > period * 1e6)),
                          int(np.count_nonzero(wall > b_us)), int(np.count_nonzero(own > b_us)), b_us, stops, late,
-                         done, gc_mode, worker, fast_cycle, fast)
+                         done, gc_mode, worker, fast_cycle, fast, fast_median)
 
 
 def table(results: list[LatencyResult]) -> str:

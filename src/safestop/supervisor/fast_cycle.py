@@ -325,8 +325,11 @@ class FastCycle:
         self.entry = self.stop = None
         self._m = -1
         self._window = None
-        self._human_work: tuple = ()
         self._entry_point = None
+        # The entry point, compiled (or loaded from the kernel cache) at set-up, not in a cycle:
+        # its types do not depend on the number of SSLs or on the window's arrays.
+        self.arguments(1, None)
+        self._m = -1
         #: Cycles run compiled, and the cycles that went to Python after a call, by :data:`WHY`.
         self.n_cycles = 0
         self.n_python = [0] * len(WHY)
