@@ -334,9 +334,9 @@ class FastCycle:
         self.n_cycles = 0
         self.n_python = [0] * len(WHY)
 
-    def set_law(self, law, state_code: int, start: float, schedule) -> None:
-        """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state's code, the law's
-        start and its schedule."""
+    def set_law(self, law, state, state_code: int, start: float, schedule) -> None:
+        """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state and its code, the
+        law's start and its schedule."""
         from safestop.timing.laws import NominalLaw
 
         pl = self.plan
@@ -349,7 +349,7 @@ class FastCycle:
             # As Supervisor._update computes it.
             pl[L_RESUME_END] = law.t_start + law.blend if state_code == 4 else math.inf
         pl[L_STATE] = state_code
-        self.law, self.state, self.start, self.schedule = law, state_code, start, schedule
+        self.law, self.state, self.start, self.schedule = law, state, start, schedule
         self.entry = None
 
     def set_entry(self, entry) -> None:

@@ -652,11 +652,10 @@ class Supervisor:
         # _ahead_check: the law's schedule, as the Python cycle would take it.
         law, ahead = self.law, self._ahead
         sch = ahead.schedule
-        code = STATE_CODES[state]
-        if law is not f.law or code != f.state or sch is not f.schedule:
+        if law is not f.law or state is not f.state or sch is not f.schedule:
             if law is not self._ahead_law or sch is None or sch.law != self._ahead_law0:
                 return None
-            f.set_law(law, code, law_start(law), sch)
+            f.set_law(law, state, STATE_CODES[state], law_start(law), sch)
         j = sch.index_for(t - f.start, self._eps)
         ahead.refill(j)
         self._refilled = (t, j)
