@@ -108,23 +108,28 @@ def _entries(robot, diags, commands, person, gaps=None):
     one call to the next: the test asks again every second while the node runs beside it, and
     recomputing every cycle's geometry each time would take the node's machine from it."""
     gaps = {} if gaps is None else gaps
-    events, moving_before = [], False
+    events, armed, recent = [], False, []
     for k, d in enumerate(diags):
+        recent = (recent + [d.state in MOVING])[-3:]
         gap = gaps.get(k)
         if gap is None:
             r_sz = np.array([float(d.values.get(f"r_sz_{i + 1}", "nan")) for i in range(robot.n_ssl)])
             s_h = float(d.values.get("s_h", "nan"))
             if d.stamp_ns not in commands or d.values.get("people_stamp_ns", "0") == "0" or \
                     not (np.isfinite(r_sz).all() and np.isfinite(s_h)):
-                moving_before = False
+                armed = False
                 continue
             a_r, b_r = _axes(robot, commands[d.stamp_ns])
             a_h, b_h, r_h = person(int(d.values["people_stamp_ns"]))
             gap = gaps[k] = min(_segment_distance(a_r[i], b_r[i], a_h[j], b_h[j]) - r_h[j] - r_sz[i] - s_h
                                 for i in range(robot.n_ssl) for j in range(len(r_h)))
-        if gap < -1e-3 and moving_before:
+        if gap < -1e-3 and armed:
             events.append(k)
-        moving_before = d.state in MOVING and gap >= -1e-3
+        # Armed: outside every zone while the robot moves, or two cycles after it moved. The node
+        # may decide a cycle before this geometry does (its check takes the measured q brought
+        # to the cycle's time, up to a cycle of motion from the command of the same stamp): an
+        # entry it answered early is an entry too.
+        armed = gap >= -1e-3 and any(recent)
     return events
 
 
@@ -156,7 +161,10 @@ def test_a_person_walking_in_is_answered_by_a_stop_within_t_r_and_one_cycle(cell
 
     cell.person = person
     record = tmp_path / "run.mcap"
-    proc = start_node(tmp_path, int(os.environ["ROS_DOMAIN_ID"]), PATH, EVERY_CYCLE, extra=("--record", str(record)))
+    # 10 s segments: the arm moves for 20 s, so that the walk meets it moving several times
+    # (with 3 s segments it could reach the end of its path after one or two).
+    proc = start_node(tmp_path, int(os.environ["ROS_DOMAIN_ID"]), PATH, EVERY_CYCLE, extra=("--record", str(record)),
+                      segment_time=10.0)
     try:
         _moving_for(cell, 0.1)
         walk["t0"] = time.time_ns()
