@@ -204,6 +204,7 @@ def test_the_fast_path_gives_the_python_cycles_results_through_stops_and_resumes
         stops, resumes = _stops_and_resumes(states)
         assert stops > 0 and resumes > 0  # ... through stops and resumes, which went to Python
         assert f.n_python[fc.DANGER] > 0
+        assert f.n_checks_taken > 0  # the Python cycles that decided took the compiled call's check
     finally:
         for s in pair:
             s.close()

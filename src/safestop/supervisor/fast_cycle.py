@@ -184,7 +184,16 @@ if njit is not None:
         eps = par[P_EPS]
         out[OBSERVED] = 0.0
         # The data checks of Supervisor.update (no traceback, no silently wrong number: any doubt
-        # is a cycle for the Python path, which names the problem).
+        # is a cycle for the Python path, which names the problem). The shapes first: the caller
+        # checked the arrays' types and dimensions only, and the copies below write by them.
+        nq, m = qc.shape[0], hac.shape[0]
+        if q.shape[0] != nq or (has_qd and qd.shape[0] != nq):
+            out[STATUS] = ROBOT_STATE
+            return
+        if (m == 0 or ha.shape[0] != m or ha.shape[1] != 3 or hb.shape[0] != m or hb.shape[1] != 3
+                or hr.shape[0] != m):
+            out[STATUS] = HUMAN_DATA
+            return
         if not _copy_vector(qc, q, -_HUGE) or (has_qd and not _copy_vector(qdc, qd, -_HUGE)):
             out[STATUS] = ROBOT_STATE
             return
@@ -240,7 +249,6 @@ if njit is not None:
         s_h = human_separation(v_used, plan[E_BRAKE_AT] - t, plan[E_TS], age, noise_margin, int(par[P_SPEED_MODEL]))
         for j in range(hrc.shape[0]):
             off_b[j] = hrc[j] + s_h
-        nq = qc.shape[0]
         point_kinematics_batch_into(chain, points, qc.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY,
                                     dkin)
         margin, k, j, dist = _closest(pos[0], ssl_index, hac, hbc, r_sz, off_b, _PAR2, _FLOOR)
@@ -284,7 +292,10 @@ class FastCycle:
         s, sep, robot = sup.settings, sup.settings.separation, sup.robot
         nq, n_ssl = robot.nq, robot.n_ssl
         self.nq, self.n_ssl = nq, n_ssl
-        self.q_shape = (nq,)
+        #: The shapes of the command's three arrays and of r_SZ with S_r, allocated as one each.
+        self.q3, self.ssl2 = (3, nq), (2, n_ssl)
+        #: v_h, for the count of checks above it.
+        self.v_h = sep.human_speed
         mon = sup._solo.monitor
         par = np.zeros(N_PAR)
         par[P_EPS] = sup._eps
@@ -333,6 +344,8 @@ class FastCycle:
         #: Cycles run compiled, and the cycles that went to Python after a call, by :data:`WHY`.
         self.n_cycles = 0
         self.n_python = [0] * len(WHY)
+        #: Checks of calls that went to Python (danger, tracking) that the Python cycle took as made.
+        self.n_checks_taken = 0
 
     def set_law(self, law, state, state_code: int, start: float, schedule) -> None:
         """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state and its code, the
@@ -360,6 +373,10 @@ class FastCycle:
         pl[E_BRAKE_AT] = self.start + entry.brake_time  # (as Supervisor._scheduled_check adds them)
         self.s_s[:] = entry.stopping_distance
         self.entry, self.stop = entry, entry.stop(self.start)
+        p = entry.plan
+        #: The entry's figures in the diagnostics.
+        self.flagged = p.flagged and True
+        self.fallback_kind = p.fallback.kind if p.fallback is not None else ""
 
     def arguments(self, m: int, mon) -> tuple:
         """The arguments after the person's data and the entry point, for ``m`` human SSLs and

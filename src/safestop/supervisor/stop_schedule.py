@@ -283,9 +283,9 @@ class AheadStops:
         default :data:`JOBS_PER_CYCLE`, more per call: handing jobs over to another thread or
         process costs the cycle), and take in what the worker finished."""
         sch = self.schedule
-        last = min(index + self.ahead, max(sch.next_request, index) + self._per_cycle - 1)
-        if sch.next_request <= last:  # (else there is no job to hand over)
-            self.worker.submit(sch.jobs_through(last))
+        nr, last = sch.next_request, index + self.ahead
+        if nr <= last:  # (else there is no job to hand over)
+            self.worker.submit(sch.jobs_through(min(last, max(nr, index) + self._per_cycle - 1)))
         done = self.worker.poll()
         for entry in done:
             sch.add(entry)

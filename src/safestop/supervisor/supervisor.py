@@ -69,6 +69,7 @@ _is_danger, _resume_clear = plain(cycle.is_danger), plain(cycle.resume_clear)
 _human_separation = plain(human_separation)
 _path_done, _data_age, _above_v_h = plain(cycle.path_done), plain(cycle.data_age), plain(cycle.above_v_h)
 _F64 = np.dtype(np.float64)
+_MOVING, _RESUMING, _NO_CAUSE = State.MOVING, State.RESUMING, StopCause.NONE
 _CHANGING = (State.REACTING, State.STOPPING, State.RESUMING)
 
 @dataclass
@@ -348,7 +349,9 @@ class Supervisor:
         self._last_command_gamma = gamma0
         self._last_t = float(t0) - self.settings.period
         self._last_command_q: np.ndarray | None = None
-        self._last: _Check | None = None
+        self._last_fast: tuple | None = None  # the fields of a check a compiled cycle recorded
+        self._fast_check: tuple | None = None  # the check of a compiled call that found this cycle not ordinary
+        self._last_c: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = gamma0
         self._clear_since = math.nan  # first cycle of the current run of passed resume checks
@@ -521,6 +524,10 @@ class Supervisor:
             self._human_problem(t, obs)  # (pure)
             self._scheduled_check(t, law, t, sch.entries[0], obs, q)
             SupervisorOutput(self._command(t), self._diagnostics(t, True))
+            # What the first cycle of a stop calls of it (a stop class's kernels load on first use).
+            stop = sch.entries[0].stop(t)
+            stop.state_at(t)
+            stop.path_gamma(t)
             self._last, self._n_checks, self._n_flagged_ahead, self.n_speed_checks = None, 0, 0, 0
         self._command(t)
         self._fk_key = None
@@ -599,7 +606,7 @@ class Supervisor:
         :class:`StopReason` whose cause is fail-safe. This cycle then starts a fail-safe stop
         with it, as for bad data given here.
         """
-        self._refilled = None
+        self._refilled = self._fast_check = None
         if self._fast is not None and fault is None:
             try:
                 out = self._fast_update(t, human, q_measured, qd_measured)
@@ -624,31 +631,39 @@ class Supervisor:
         """This cycle in one compiled call if it is ordinary (:mod:`safestop.supervisor.fast_cycle`),
         with what :meth:`_update` would return and record; None, with nothing changed that the
         Python cycle would not change alike, when it is not (or when an input is not of the
-        types the call takes)."""
+        types the call takes).
+
+        Every operation here is paid by most cycles: the arrays' shapes are checked by the call,
+        and the check is recorded for later (:attr:`_last` builds it when a Python cycle reads
+        it)."""
         state = self.state
-        if (state is not State.MOVING and state is not State.RESUMING) or self._stop_request or self.fault:
+        if ((state is not _MOVING and state is not _RESUMING) or self._stop_request.cause is not _NO_CAUSE
+                or self.fault.cause is not _NO_CAUSE):
             return None
         f = self._fast
         # The time check of _checked_time: only a call that advances within the watchdog's limit.
-        if not isinstance(t, float):
-            return None
-        t = float(t)
+        if type(t) is not float:
+            if not isinstance(t, float):
+                return None
+            t = float(t)
         if not self._eps < t - self._last_t <= f.late_limit:
             return None
-        # The types and shapes of _checked_robot_state and _human_problem (the values: the call).
-        # (Compared with a dtype, not with np.float64, which NumPy would convert first.)
-        if type(q) is not np.ndarray or q.dtype != _F64 or q.shape != f.q_shape:
+        # The types of _checked_robot_state and _human_problem (their shapes and values: the call).
+        if type(q) is not np.ndarray or q.dtype != _F64 or q.ndim != 1:
             return None
-        if qd is not None and (type(qd) is not np.ndarray or qd.dtype != _F64 or qd.shape != f.q_shape):
+        if qd is not None and (type(qd) is not np.ndarray or qd.dtype != _F64 or qd.ndim != 1):
             return None
         if type(human) is not HumanObservation or human.person is not None or human.missing:
             return None
         a, b, r, stamp = human.a, human.b, human.radius, human.stamp
         if (type(a) is not np.ndarray or type(b) is not np.ndarray or type(r) is not np.ndarray
-                or a.dtype != _F64 or b.dtype != _F64 or r.dtype != _F64 or a.ndim != 2
-                or a.shape[1] != 3 or b.shape != a.shape or r.shape != (a.shape[0],) or a.shape[0] == 0
-                or not isinstance(stamp, float)):
+                or a.dtype != _F64 or b.dtype != _F64 or r.dtype != _F64 or a.ndim != 2 or b.ndim != 2
+                or r.ndim != 1):
             return None
+        if type(stamp) is not float:
+            if not isinstance(stamp, float):
+                return None
+            stamp = float(stamp)
         # _ahead_check: the law's schedule, as the Python cycle would take it.
         law, ahead = self.law, self._ahead
         sch = ahead.schedule
@@ -660,19 +675,24 @@ class Supervisor:
         ahead.refill(j)
         self._refilled = (t, j)
         e = sch.entries.get(j)
-        if e is None or e.plan is None or e.plan.fault:
+        if e is None:
             return None
-        if e is not f.entry:
+        if e is not f.entry:  # (an entry is immutable: checked once, when it is set)
+            if e.plan is None or e.plan.fault:
+                return None
             f.set_entry(e)
         solo = self._solo
         mon = solo._mon
-        if mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * a.shape[0]):
-            return None
-        middle, entry_point = f.arguments(a.shape[0], mon)
+        m = a.shape[0]
+        if m == f._m and (mon is None or mon._buf_p is f._window[1]):
+            middle, entry_point = f._middle, f._entry_point
+        else:
+            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
+                return None
+            middle, entry_point = f.arguments(m, mon)
         # The command's and the zone's arrays: new ones every cycle, as the Python cycle's.
-        nq, n_ssl = f.nq, f.n_ssl
-        cq, cqd, cqdd, r_sz, s_r = np.empty(nq), np.empty(nq), np.empty(nq), np.empty(n_ssl), np.empty(n_ssl)
-        stamp = float(stamp)
+        c3, z2 = np.empty(f.q3), np.empty(f.ssl2)
+        cq, cqd, cqdd, r_sz, s_r = c3[0], c3[1], c3[2], z2[0], z2[1]
         if mon is not None:
             entry_point(f.par, f.plan, f.s_s, t, q, qd if qd is not None else q, qd is not None, a, b, r, stamp,
                         mon._last_stamp, mon._speed, mon._noise, solo._peak, solo._peak_t, 0.0, 0.0, *middle,
@@ -696,6 +716,11 @@ class Supervisor:
         status = int(o[fc.STATUS])
         if status != ORDINARY:
             f.n_python[status] += 1
+            if status == fc.DANGER or status == fc.TRACKING:
+                # The call made the whole check: the Python cycle that decides takes it
+                # (_scheduled_check, for these same inputs) instead of making it again.
+                self._fast_check = (t, e, human, q, o[fc.G], s_r, r_sz, o[fc.S_H], o[fc.MARGIN], o[fc.DIST],
+                                    (int(o[fc.K]), int(o[fc.J])))
             return None
         # The cycle is ordinary: record what _update records.
         f.n_cycles += 1
@@ -705,23 +730,40 @@ class Supervisor:
         self._crowd = None
         self._take_speed(solo)
         p = e.plan
-        v, s_h, margin, dist, age, noise = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST], o[fc.AGE], o[fc.NOISE_MARGIN]
-        if _above_v_h(v, self.settings.separation.human_speed):
+        v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
+        if _above_v_h(v, f.v_h):
             self.n_speed_checks += 1
         self._n_checks += 1
         self._n_flagged_ahead += p.flagged
         self._keep_braking = p.keep_braking
         pair = (int(o[fc.K]), int(o[fc.J]))
-        self._last = _Check(p.t_s, f.stop, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON, None,
-                            p.fallback, p.t_solver, s_r, v, age, noise, self._v_note, p.verified, p.verify_added,
-                            e.kept_braking)
+        # The check as _Check's fields, built only if a Python cycle reads it (:attr:`_last`).
+        self._last_c = None
+        self._last_fast = (p.t_s, f.stop, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON,
+                           None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
+                           p.verified, p.verify_added, e.kept_braking)
         g = o[fc.G]
         self._last_command_q = cq
         self._last_command_gamma = g
         reason = self.reason
         return SupervisorOutput(Command(cq, cqd, cqdd, g), Diagnostics(
-            t, state, p.t_s, r_sz, s_h, margin, dist, pair, False, p.flagged and True, 0.0, True, self.human_speed,
-            p.fallback.kind if p.fallback is not None else "", "", reason.cause, reason.detail))
+            t, state, p.t_s, r_sz, s_h, margin, dist, pair, False, f.flagged, 0.0, True, self.human_speed,
+            f.fallback_kind, "", reason.cause, reason.detail))
+
+    @property
+    def _last(self) -> _Check | None:
+        """The last check that passed (the one a compiled cycle recorded is built here, when a
+        Python cycle first reads it)."""
+        fields = self._last_fast
+        if fields is not None:
+            self._last_fast = None
+            self._last_c = _Check(*fields)
+        return self._last_c
+
+    @_last.setter
+    def _last(self, check: _Check | None) -> None:
+        self._last_fast = None
+        self._last_c = check
 
     def _checked_time(self, t) -> tuple[float, StopReason]:
         """This cycle's time, and no reason (false) or why the caller's clock cannot be trusted.
@@ -1296,10 +1338,29 @@ class Supervisor:
         sep = self.settings.separation
         p = e.plan
         g0 = law.state(t)[0]
-        s_r = self.pd.swept_distance(g0, e.gamma)
-        r_sz = sep.safety_zone_radii(self._r_v, s_r, e.stopping_distance)
-        margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
-            human, q_measured, g0, r_sz, t, start + e.brake_time - t, p.t_s)
+        pre, self._fast_check = self._fast_check, None
+        if (pre is not None and pre[0] == t and pre[1] is e and pre[2] is human and pre[3] is q_measured
+                and pre[4] == g0 and type(human) is not Crowd):
+            # This cycle's compiled call made this check (the same inputs, law state and stop):
+            # its zone and closest pair, if S_h, which the Python cycle computes from its own
+            # speed state, is the call's too (the same formulas: tests/test_supervisor_fast_cycle.py).
+            s_r, r_sz = pre[5], pre[6]
+            v, noise, note = self._v_used, self._noise_margin, self._v_note
+            age = _data_age(t, float(human.stamp))
+            s_h = _human_separation(v, start + e.brake_time - t, p.t_s, age, noise, self._speed_model)
+            if s_h == pre[7]:
+                margin, dist, pair = pre[8], pre[9], pre[10]
+                danger = _is_danger(margin)
+                self._fast.n_checks_taken += 1
+            else:
+                pre = None
+        else:
+            pre = None
+        if pre is None:
+            s_r = self.pd.swept_distance(g0, e.gamma)
+            r_sz = sep.safety_zone_radii(self._r_v, s_r, e.stopping_distance)
+            margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
+                human, q_measured, g0, r_sz, t, start + e.brake_time - t, p.t_s)
         if _above_v_h(v, sep.human_speed):
             self.n_speed_checks += 1
         self._n_checks += 1

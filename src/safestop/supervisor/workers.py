@@ -25,9 +25,13 @@ import pickle
 import queue
 import select
 import threading
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
+import numpy as np
+
+from safestop.supervisor.causes import StopCause
 from safestop.supervisor.memory import own_pages
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
 
@@ -159,12 +163,33 @@ class ThreadWorker(PlanningWorker):
 
 #: How many results :meth:`ProcessWorker.poll` takes in per cycle.
 RESULTS_PER_CYCLE = 1
+#: How often an idle planning process looks for jobs [s] (a job waits at most this long).
+IDLE_POLL = 0.0005
 #: How much lower the planning process's priority is than the control loop's (``nice``).
 CHILD_NICENESS = 10
 
 
+def _shared_table(shared: tuple) -> tuple:
+    """The objects a result refers to instead of carrying: those the supervisor names
+    (``bind``'s ``shared``) and the stop causes (an enum member unpickles by a call)."""
+    return (*shared, *StopCause)
+
+
+#: The dtypes of the arrays in results, sent as their index (a dtype costs more to unpickle than
+#: its array; looked up by equality: an array made by compiled code has its own equal instance).
+_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_))
+_DTYPE_INDEX = {d: k for k, d in enumerate(_DTYPES)}
+
+
+def _array(data: bytes, dtype: np.dtype | int, shape: tuple) -> np.ndarray:
+    """An array from its bytes (writable: its own buffer); ``dtype`` may be an index of :data:`_DTYPES`."""
+    a = np.frombuffer(bytearray(data), _DTYPES[dtype] if type(dtype) is int else dtype)
+    return a if len(shape) == 1 else a.reshape(shape)
+
+
 class _SharedPickler(pickle.Pickler):
-    """Pickles a result with the objects both processes hold (by their index) left out."""
+    """Pickles a result with the objects both processes hold (by their index) left out, and
+    arrays as their bytes (NumPy's own reduction costs some 5 us per array to unpickle)."""
 
     def __init__(self, file, ids: dict[int, int]) -> None:
         super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
@@ -172,6 +197,12 @@ class _SharedPickler(pickle.Pickler):
 
     def persistent_id(self, obj):
         return self._ids.get(id(obj))
+
+    def reducer_override(self, obj):
+        if type(obj) is np.ndarray and not obj.dtype.hasobject:
+            k = _DTYPE_INDEX.get(obj.dtype)
+            return _array, (obj.tobytes(), obj.dtype if k is None else k, obj.shape)
+        return NotImplemented
 
 
 class _SharedUnpickler(pickle.Unpickler):
@@ -191,8 +222,9 @@ def _take(waiting: collections.deque, msg) -> None:
         waiting.append(msg)
 
 
-def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int]) -> None:
-    """The child's loop: take the jobs in order, skip cancelled generations, send the results."""
+def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], sent) -> None:
+    """The child's loop: take the jobs in order, skip cancelled generations, send the results
+    and count them in ``sent`` (shared memory: the parent reads it instead of polling the pipe)."""
     try:
         # Below the control loop: where both want one core, the cycle goes first (a stop that is
         # late is a fail-safe stop; a late cycle is a missed deadline).
@@ -204,6 +236,12 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int]) -> No
     while True:
         try:
             if not waiting:
+                # Idle: look for jobs every IDLE_POLL seconds instead of blocking in a read, so
+                # that the parent's write has nobody to wake (waking a process on another core
+                # costs the writing cycle 40-70 us on these VMs; a write to a pipe nobody waits
+                # on, a few).
+                while not jobs.poll():
+                    time.sleep(IDLE_POLL)
                 _take(waiting, jobs.recv())
             while jobs.poll():
                 _take(waiting, jobs.recv())
@@ -225,6 +263,8 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int]) -> No
             results.send_bytes(buf.getvalue())
         except (BrokenPipeError, OSError):
             return
+        # After the write has returned: a parent that sees the count finds the bytes in the pipe.
+        sent.value += 1
 
 
 class ProcessWorker(PlanningWorker):
@@ -255,8 +295,13 @@ class ProcessWorker(PlanningWorker):
         ctx = multiprocessing.get_context("fork")
         jobs_r, self._jobs_w = ctx.Pipe(duplex=False)
         self._results_r, results_w = ctx.Pipe(duplex=False)
-        ids = {id(obj): k for k, obj in enumerate(self._shared)}
-        self._proc = ctx.Process(target=_plan_in_child, args=(self._plan, jobs_r, results_w, ids),
+        table = _shared_table(self._shared)
+        ids = {id(obj): k for k, obj in enumerate(table)}
+        self._table = table
+        # Results sent (written by the child only) and taken in (by this process only).
+        self._sent = ctx.RawValue("Q", 0)
+        self._taken = 0
+        self._proc = ctx.Process(target=_plan_in_child, args=(self._plan, jobs_r, results_w, ids, self._sent),
                                  name="safestop-stop-planning", daemon=True)
         self._proc.start()
         jobs_r.close()
@@ -272,14 +317,16 @@ class ProcessWorker(PlanningWorker):
             return
         if self._proc is None:
             self._start()
-        self._jobs_w.send(list(jobs))  # one write for the cycle's jobs
+        # One write for the cycle's jobs (pickled here: Connection.send's pickler costs more).
+        self._jobs_w.send_bytes(pickle.dumps(list(jobs), pickle.HIGHEST_PROTOCOL))
 
     def poll(self):
-        out = []
         r = self._results_r
-        if r is None:
-            return out
-        # At most RESULTS_PER_CYCLE results per cycle: unpickling one costs the cycle about 90 us,
+        # Most cycles find nothing new: the shared count says so without a system call.
+        if r is None or self._sent.value == self._taken:
+            return []
+        out = []
+        # At most RESULTS_PER_CYCLE results per cycle (each is read and unpickled in the cycle),
         # and the worker makes about one per plan_spacing periods.
         while len(out) < RESULTS_PER_CYCLE and self._ready.poll(0):
             try:
@@ -287,7 +334,8 @@ class ProcessWorker(PlanningWorker):
             except (EOFError, OSError):  # the child is gone: nothing more will come
                 self._results_r = None
                 break
-            entry = _SharedUnpickler(io.BytesIO(data), self._shared).load()
+            self._taken += 1
+            entry = _SharedUnpickler(io.BytesIO(data), self._table).load()
             if entry.generation >= self._oldest:
                 out.append(entry)
         return out
@@ -295,7 +343,7 @@ class ProcessWorker(PlanningWorker):
     def cancel_before(self, generation):
         self._oldest = max(self._oldest, generation)
         if self._proc is not None and not self._closed:
-            self._jobs_w.send(int(generation))
+            self._jobs_w.send_bytes(pickle.dumps(int(generation), pickle.HIGHEST_PROTOCOL))
 
     @property
     def alive(self) -> bool:

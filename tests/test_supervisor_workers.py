@@ -1,0 +1,87 @@
+"""The planning process's hand-over: what crosses the pipe, and that every result arrives once."""
+
+from __future__ import annotations
+
+import io
+import multiprocessing
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from safestop.supervisor.causes import StopCause, StopReason
+from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
+from safestop.supervisor.workers import ProcessWorker, _shared_table, _SharedPickler, _SharedUnpickler
+
+DTYPES = st.sampled_from([np.float64, np.int64, np.bool_, np.float32, np.dtype(">f8"), np.complex128])
+
+
+def _round_trip(obj, shared=()):
+    table = _shared_table(shared)
+    buf = io.BytesIO()
+    _SharedPickler(buf, {id(o): k for k, o in enumerate(table)}).dump(obj)
+    return _SharedUnpickler(io.BytesIO(buf.getvalue()), table).load()
+
+
+@settings(max_examples=60, deadline=None)
+@given(a=hnp.arrays(DTYPES, hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=4)),
+       fortran=st.booleans())
+def test_an_array_crosses_with_its_values_dtype_and_shape_and_can_be_written(a, fortran):
+    if fortran:
+        a = np.asfortranarray(a)
+    b = _round_trip({"x": a, "again": a})
+    assert b["x"].dtype == a.dtype and b["x"].shape == a.shape
+    assert np.array_equal(b["x"], a, equal_nan=a.dtype.kind in "fc")
+    assert b["again"] is b["x"]  # one array referred to twice stays one array
+    assert b["x"].flags.writeable
+    if b["x"].size:
+        b["x"].flat[0] = b["x"].flat[-1]  # its own buffer
+
+
+def test_an_array_made_by_compiled_code_crosses_as_float64():
+    # A dtype equal to float64 but another instance (as compiled code's arrays have) is sent by index.
+    a = np.frombuffer(np.arange(6.0).tobytes(), dtype=np.dtype("<f8")).reshape(2, 3)
+    b = _round_trip(a)
+    assert b.dtype == np.float64 and np.array_equal(a, b)
+
+
+def test_stop_causes_cross_as_the_same_members_and_shared_objects_are_not_copied():
+    shared = (object(), np.zeros(3))
+    cause = list(StopCause)[-1]
+    reason = StopReason(cause, "detail")
+    back = _round_trip((reason, StopCause.NONE, shared[0], shared[1]), shared)
+    assert back[0] == reason and back[0].cause is cause
+    assert back[1] is StopCause.NONE
+    assert back[2] is shared[0] and back[3] is shared[1]
+
+
+def _plan(job: PlanJob) -> ScheduledStop:
+    time.sleep(0.001)  # a planning that takes a while
+    return ScheduledStop(job.generation, job.index, job.brake_time, 0.1 * job.index, 0.0, 0.0, None,
+                         np.full(3, float(job.index)), 0.001, StopReason(), counters={"n": job.index})
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="the process worker forks")
+def test_the_process_worker_delivers_every_result_once_in_order_and_drops_cancelled_ones():
+    w = ProcessWorker()
+    w.bind(_plan)
+    try:
+        w.start()
+        w.submit([PlanJob(1, j, None, 0.01 * j) for j in range(5)])
+        w.cancel_before(2)  # generation 1 is cancelled: at most the job being planned comes back, and is dropped
+        w.submit([PlanJob(2, j, None, 0.01 * j) for j in range(8)])
+        got = []
+        deadline = time.monotonic() + 20.0
+        while len(got) < 8 and time.monotonic() < deadline:
+            got += w.poll()  # (one result per call at most)
+            time.sleep(0.0005)
+        time.sleep(0.05)
+        got += w.poll() + w.poll()
+        assert [(e.generation, e.index) for e in got] == [(2, j) for j in range(8)]
+        assert all(np.array_equal(e.stopping_distance, np.full(3, float(e.index))) for e in got)
+        assert w.poll() == []
+    finally:
+        w.close()
