@@ -14,7 +14,7 @@ from hypothesis.extra import numpy as hnp
 
 from safestop.supervisor.causes import StopCause, StopReason
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
-from safestop.supervisor.workers import ProcessWorker, _shared_table, _SharedPickler, _SharedUnpickler
+from safestop.supervisor.workers import ProcessWorker, _Ring, _shared_table, _SharedPickler, _SharedUnpickler
 
 DTYPES = st.sampled_from([np.float64, np.int64, np.bool_, np.float32, np.dtype(">f8"), np.complex128])
 
@@ -60,19 +60,22 @@ def test_stop_causes_cross_as_the_same_members_and_shared_objects_are_not_copied
 
 def _plan(job: PlanJob) -> ScheduledStop:
     time.sleep(0.001)  # a planning that takes a while
+    # Each job reaches the child with its generation's law (sent with the generation's first job).
+    error = StopReason() if job.law == f"law {job.generation}" else StopReason(list(StopCause)[-1], str(job.law))
     return ScheduledStop(job.generation, job.index, job.brake_time, 0.1 * job.index, 0.0, 0.0, None,
-                         np.full(3, float(job.index)), 0.001, StopReason(), counters={"n": job.index})
+                         np.full(3, float(job.index)), 0.001, error, counters={"n": job.index})
 
 
 @pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="the process worker forks")
-def test_the_process_worker_delivers_every_result_once_in_order_and_drops_cancelled_ones():
-    w = ProcessWorker()
+@pytest.mark.parametrize("ring", [True, False], ids=["shared memory", "pipes"])
+def test_the_process_worker_delivers_every_result_once_in_order_and_drops_cancelled_ones(ring):
+    w = ProcessWorker(ring=ring)
     w.bind(_plan)
     try:
         w.start()
-        w.submit([PlanJob(1, j, None, 0.01 * j) for j in range(5)])
+        w.submit([PlanJob(1, j, "law 1", 0.01 * j) for j in range(5)])
         w.cancel_before(2)  # generation 1 is cancelled: at most the job being planned comes back, and is dropped
-        w.submit([PlanJob(2, j, None, 0.01 * j) for j in range(8)])
+        w.submit([PlanJob(2, j, "law 2", 0.01 * j) for j in range(8)])
         got = []
         deadline = time.monotonic() + 20.0
         while len(got) < 8 and time.monotonic() < deadline:
@@ -82,6 +85,37 @@ def test_the_process_worker_delivers_every_result_once_in_order_and_drops_cancel
         got += w.poll() + w.poll()
         assert [(e.generation, e.index) for e in got] == [(2, j) for j in range(8)]
         assert all(np.array_equal(e.stopping_distance, np.full(3, float(e.index))) for e in got)
+        assert all(not e.error for e in got), [e.error for e in got]
         assert w.poll() == []
     finally:
         w.close()
+
+
+@settings(max_examples=80, deadline=None)
+@given(ops=st.lists(st.one_of(st.integers(0, 200), st.none()), max_size=120))
+def test_the_ring_gives_back_every_message_it_took_in_order_and_refuses_only_when_full(ops):
+    ring = _Ring(512)
+    model: list[bytes] = []
+    k = 0
+    for op in ops:
+        if op is None:  # get
+            got = ring.get()
+            assert got == (model.pop(0) if model else None)
+        else:
+            data = bytes([k % 251]) * op
+            k += 1
+            used = sum(8 + (len(m) + 7) // 8 * 8 for m in model)
+            need = 8 + (op + 7) // 8 * 8
+            if ring.put(data):
+                model.append(data)
+            else:  # refused only for want of room: the bytes held, this message and at most
+                # as many again skipped at the end of the buffer exceed it
+                assert used + 2 * need > 512
+    while model:
+        assert ring.get() == model.pop(0)
+    assert ring.get() is None
+
+
+def test_the_ring_refuses_a_message_larger_than_half_of_it():
+    with pytest.raises(ValueError, match="does not fit"):
+        _Ring(256).put(bytes(200))

@@ -19,9 +19,12 @@ from __future__ import annotations
 
 import collections
 import io
+import math
+import mmap
 import multiprocessing
 import os
 import pickle
+import platform
 import queue
 import select
 import threading
@@ -31,7 +34,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from safestop.supervisor.causes import StopCause
+from safestop.supervisor.causes import StopCause, StopReason
 from safestop.supervisor.memory import own_pages
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
 
@@ -214,17 +217,135 @@ class _SharedUnpickler(pickle.Unpickler):
         return self._shared_objects[pid]
 
 
-def _take(waiting: collections.deque, msg) -> None:
-    """A message of the parent: a batch of jobs (a list), a cancellation (an int) or None."""
+def _take(waiting: collections.deque, msg, laws: dict) -> None:
+    """A message of the parent: a batch of jobs (a list of (generation, index, brake time,
+    law or None) tuples: a generation's law comes with its first job only, and ``laws`` keeps
+    the latest), a cancellation (an int) or None."""
     if isinstance(msg, list):
-        waiting.extend(msg)
+        for generation, index, brake_time, law in msg:
+            if law is not None:
+                laws.clear()
+                laws[generation] = law
+            waiting.append(PlanJob(generation, index, laws[generation], brake_time))
     else:
         waiting.append(msg)
 
 
-def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], sent) -> None:
-    """The child's loop: take the jobs in order, skip cancelled generations, send the results
-    and count them in ``sent`` (shared memory: the parent reads it instead of polling the pipe)."""
+class _Ring:
+    """A queue of byte messages from one process to one other, in shared memory: putting and
+    getting make no system call (each costs a cycle 15-70 us on these VMs).
+
+    Single producer, single consumer. The head (written by the producer only) and the tail
+    (by the consumer only) are byte positions that only grow, stored as aligned 8-byte words;
+    a message is its length (8 bytes) then its bytes, padded to 8; one that would cross the
+    end of the buffer starts again at its beginning, behind a wrap mark. The producer writes a
+    message before it moves the head, and x86-64 makes stores visible in program order (its
+    memory model, TSO), so a consumer that sees the head finds the message complete: used on
+    x86-64 only (:data:`RING_TRANSPORT`), pipes elsewhere.
+    """
+
+    _WRAP = np.uint64(2**64 - 1)
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._mm = mmap.mmap(-1, 16 + capacity)
+        self._mm.write(bytes(16 + capacity))  # every page touched now, not in a cycle
+        self._pos = np.frombuffer(self._mm, dtype=np.uint64, count=2)  # head, tail
+        self._words = np.frombuffer(self._mm, dtype=np.uint64, offset=16)
+
+    def put(self, data: bytes) -> bool:
+        """Append ``data`` (False: no room now)."""
+        head, tail = int(self._pos[0]), int(self._pos[1])
+        cap = self.capacity
+        n = len(data)
+        need = 8 + (n + 7) // 8 * 8
+        if need > cap // 2:
+            raise ValueError(f"a message of {n} bytes does not fit a ring of {cap} bytes")
+        at = head % cap
+        skip = cap - at if at + need > cap else 0
+        if head + skip + need - tail > cap:
+            return False
+        if skip:
+            self._words[at // 8] = self._WRAP
+            head += skip
+            at = 0
+        self._mm[16 + at + 8:16 + at + 8 + n] = data
+        self._words[at // 8] = n
+        self._pos[0] = head + need  # (last: the message is complete before it is seen)
+        return True
+
+    def get(self) -> bytes | None:
+        """The next message (None: none)."""
+        tail = int(self._pos[1])
+        if tail == int(self._pos[0]):
+            return None
+        cap = self.capacity
+        at = tail % cap
+        n = self._words[at // 8]
+        if n == self._WRAP:
+            tail += cap - at
+            at = 0
+            n = self._words[0]
+        n = int(n)
+        data = self._mm[16 + at + 8:16 + at + 8 + n]
+        self._pos[1] = tail + 8 + (n + 7) // 8 * 8
+        return data
+
+
+#: Whether the planning process's messages go through shared memory (:class:`_Ring`) rather than
+#: pipes: where stores are seen in program order (x86-64).
+RING_TRANSPORT = platform.machine().lower() in ("x86_64", "amd64")
+#: Bytes of the rings: the jobs (a few hundred bytes each) and the results (one to a few kB each).
+JOB_RING, RESULT_RING = 1 << 18, 1 << 22
+
+
+class _PipeIn:
+    """The pipe form of :meth:`_Ring.get`: the next message, without waiting (None: none);
+    EOFError once the writer is gone and the pipe is empty. ``sent``: a shared count of the
+    messages written (the reader's test without a system call), or None."""
+
+    def __init__(self, conn, sent=None) -> None:
+        self._conn, self._sent, self._taken = conn, sent, 0
+        self._ready = select.poll()  # (Connection.poll builds a selector at every call)
+        self._ready.register(conn.fileno(), select.POLLIN)
+
+    def get(self) -> bytes | None:
+        if self._sent is not None and self._sent.value == self._taken:
+            return None
+        if not self._ready.poll(0):
+            return None
+        data = self._conn.recv_bytes()
+        self._taken += 1
+        return data
+
+
+class _PipeOut:
+    """The pipe form of :meth:`_Ring.put` (always room: a full pipe blocks the writer)."""
+
+    def __init__(self, conn, sent=None) -> None:
+        self._conn, self._sent = conn, sent
+
+    def put(self, data: bytes) -> bool:
+        self._conn.send_bytes(data)
+        if self._sent is not None:
+            # After the write has returned: a reader that sees the count finds the bytes.
+            self._sent.value += 1
+        return True
+
+
+def _result_bytes(result: ScheduledStop, ids: dict[int, int]) -> bytes:
+    buf = io.BytesIO()
+    _SharedPickler(buf, ids).dump(result)
+    return buf.getvalue()
+
+
+def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], parent: int) -> None:
+    """The child's loop: take the jobs in order, skip cancelled generations, send the results.
+
+    ``jobs`` and ``results`` are a :class:`_Ring` each, or their pipe forms. Idle, the child
+    looks for jobs every :data:`IDLE_POLL` seconds (it never blocks in a read: a writer then
+    has nobody to wake), and it ends when its parent ``parent`` is gone.
+    """
     try:
         # Below the control loop: where both want one core, the cycle goes first (a stop that is
         # late is a fail-safe stop; a late cycle is a missed deadline).
@@ -232,21 +353,19 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], sent)
     except OSError:
         pass
     waiting: collections.deque = collections.deque()
+    laws: dict = {}
     oldest = 0
     while True:
         try:
-            if not waiting:
-                # Idle: look for jobs every IDLE_POLL seconds instead of blocking in a read, so
-                # that the parent's write has nobody to wake (waking a process on another core
-                # costs the writing cycle 40-70 us on these VMs; a write to a pipe nobody waits
-                # on, a few).
-                while not jobs.poll():
-                    time.sleep(IDLE_POLL)
-                _take(waiting, jobs.recv())
-            while jobs.poll():
-                _take(waiting, jobs.recv())
+            while (data := jobs.get()) is not None:
+                _take(waiting, pickle.loads(data), laws)
         except (EOFError, OSError):
             return
+        if not waiting:
+            if os.getppid() != parent:
+                return
+            time.sleep(IDLE_POLL)
+            continue
         msg = waiting.popleft()
         if msg is None:
             return
@@ -257,14 +376,18 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], sent)
         oldest = max([oldest] + [m for m in waiting if isinstance(m, int)])
         if msg.generation < oldest:
             continue
-        buf = io.BytesIO()
-        _SharedPickler(buf, ids).dump(plan(msg))
+        data = _result_bytes(plan(msg), ids)
+        if len(data) > RESULT_RING // 4:  # (never seen: a result is a few kB) a fail-safe stop, not a crash
+            data = _result_bytes(ScheduledStop(
+                msg.generation, msg.index, msg.brake_time, math.nan, math.nan, math.nan, None, None, 0.0,
+                StopReason(StopCause.INTERNAL_ERROR, f"planning: a result of {len(data)} bytes")), ids)
         try:
-            results.send_bytes(buf.getvalue())
+            while not results.put(data):  # full: the parent takes one result per cycle
+                if os.getppid() != parent:
+                    return
+                time.sleep(IDLE_POLL)
         except (BrokenPipeError, OSError):
             return
-        # After the write has returned: a parent that sees the count finds the bytes in the pipe.
-        sent.value += 1
 
 
 class ProcessWorker(PlanningWorker):
@@ -273,18 +396,30 @@ class ProcessWorker(PlanningWorker):
     The child starts with a copy of everything the supervisor has built (the path tables, the
     planner, the compiled kernels), so a job is a few numbers and a result comes back as its
     stop's own data: the objects both processes hold are referred to, not copied
-    (:meth:`bind`'s ``shared``). Jobs and results go through pipes; :meth:`poll` reads only
-    what is there. After the fork the control process copies the pages it shares with the
-    child at once (:func:`safestop.supervisor.memory.own_pages`): no cycle then pays a
-    copy-on-write fault, at the price of about 180 MB more resident memory.
+    (:meth:`bind`'s ``shared``). Jobs and results go through shared memory on x86-64
+    (:class:`_Ring`: a cycle that hands over makes no system call) and through pipes
+    elsewhere; :meth:`poll` takes only what is there. After the fork the control process
+    copies the pages it shares with the child at once
+    (:func:`safestop.supervisor.memory.own_pages`): no cycle then pays a copy-on-write fault,
+    at the price of about 180 MB more resident memory.
+
+    Parameters
+    ----------
+    ring
+        Messages through shared memory (default: :data:`RING_TRANSPORT`, where the processor
+        orders stores) or through pipes.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, ring: bool | None = None) -> None:
         self._proc = None
         #: Bytes of this process's memory copied after the fork (0: not supported here).
         self.owned_bytes = 0
-        self._jobs_w = self._results_r = None
+        self.ring = RING_TRANSPORT if ring is None else bool(ring)
+        self._jobs = self._results = None
+        self._pipes: tuple = ()
+        self._outbox: collections.deque[bytes] = collections.deque()  # jobs that found no room yet
         self._oldest = 0
+        self._law_sent = -1  # the generation whose law the child has
         self._closed = False
 
     def start(self) -> None:
@@ -293,57 +428,81 @@ class ProcessWorker(PlanningWorker):
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("fork")
-        jobs_r, self._jobs_w = ctx.Pipe(duplex=False)
-        self._results_r, results_w = ctx.Pipe(duplex=False)
         table = _shared_table(self._shared)
         ids = {id(obj): k for k, obj in enumerate(table)}
         self._table = table
-        # Results sent (written by the child only) and taken in (by this process only).
-        self._sent = ctx.RawValue("Q", 0)
-        self._taken = 0
-        self._proc = ctx.Process(target=_plan_in_child, args=(self._plan, jobs_r, results_w, ids, self._sent),
+        if self.ring:
+            self._jobs, self._results = _Ring(JOB_RING), _Ring(RESULT_RING)
+            child = (self._jobs, self._results)
+        else:
+            jobs_r, jobs_w = ctx.Pipe(duplex=False)
+            results_r, results_w = ctx.Pipe(duplex=False)
+            sent = ctx.RawValue("Q", 0)  # results written: most cycles test it, not the pipe
+            self._jobs, self._results = _PipeOut(jobs_w), _PipeIn(results_r, sent)
+            self._pipes = (jobs_w, results_r)
+            child = (_PipeIn(jobs_r), _PipeOut(results_w, sent))
+        self._proc = ctx.Process(target=_plan_in_child, args=(self._plan, *child, ids, os.getpid()),
                                  name="safestop-stop-planning", daemon=True)
         self._proc.start()
-        jobs_r.close()
-        results_w.close()
+        if not self.ring:
+            jobs_r.close()
+            results_w.close()
         # Copy the pages shared with the child now, not in the cycles that first write them.
         self.owned_bytes = own_pages()
-        # One poll object for the whole run (Connection.poll builds a selector at every call).
-        self._ready = select.poll()
-        self._ready.register(self._results_r.fileno(), select.POLLIN)
+
+    def _send(self, message) -> None:
+        """Hand ``message`` over, after those still waiting for room (none waits, but for a
+        child that has stopped taking jobs: its stops are then late, a fail-safe stop)."""
+        self._outbox.append(pickle.dumps(message, pickle.HIGHEST_PROTOCOL))
+        self._send_waiting()
 
     def submit(self, jobs):
         if self._closed or not jobs:
             return
         if self._proc is None:
             self._start()
-        # One write for the cycle's jobs (pickled here: Connection.send's pickler costs more).
-        self._jobs_w.send_bytes(pickle.dumps(list(jobs), pickle.HIGHEST_PROTOCOL))
+        # One message for the cycle's jobs, as tuples of numbers (a job's dataclass and its law
+        # cost the cycle tens of microseconds to pickle), the law with a generation's first job.
+        msg = []
+        for job in jobs:
+            law = job.law if job.generation != self._law_sent else None
+            self._law_sent = job.generation
+            msg.append((job.generation, job.index, job.brake_time, law))
+        self._send(msg)
 
     def poll(self):
-        r = self._results_r
-        # Most cycles find nothing new: the shared count says so without a system call.
-        if r is None or self._sent.value == self._taken:
+        if self._results is None:
             return []
+        if self._outbox:
+            self._send_waiting()
         out = []
-        # At most RESULTS_PER_CYCLE results per cycle (each is read and unpickled in the cycle),
-        # and the worker makes about one per plan_spacing periods.
-        while len(out) < RESULTS_PER_CYCLE and self._ready.poll(0):
+        # At most RESULTS_PER_CYCLE results per cycle (each is unpickled in the cycle), and the
+        # worker makes about one per plan_spacing periods.
+        while len(out) < RESULTS_PER_CYCLE:
             try:
-                data = r.recv_bytes()
+                data = self._results.get()
             except (EOFError, OSError):  # the child is gone: nothing more will come
-                self._results_r = None
+                self._results = None
                 break
-            self._taken += 1
+            if data is None:
+                break
             entry = _SharedUnpickler(io.BytesIO(data), self._table).load()
             if entry.generation >= self._oldest:
                 out.append(entry)
         return out
 
+    def _send_waiting(self) -> None:
+        out = self._outbox
+        try:
+            while out and self._jobs.put(out[0]):
+                out.popleft()
+        except (BrokenPipeError, OSError):  # the child is gone
+            out.clear()
+
     def cancel_before(self, generation):
         self._oldest = max(self._oldest, generation)
         if self._proc is not None and not self._closed:
-            self._jobs_w.send_bytes(pickle.dumps(int(generation), pickle.HIGHEST_PROTOCOL))
+            self._send(int(generation))
 
     @property
     def alive(self) -> bool:
@@ -355,16 +514,12 @@ class ProcessWorker(PlanningWorker):
             return
         self._closed = True
         if self._proc is not None:
-            try:
-                self._jobs_w.send(None)
-            except (BrokenPipeError, OSError):
-                pass
+            self._send(None)
             self._proc.join(timeout=2.0)
             if self._proc.is_alive():
                 self._proc.terminate()
-            self._jobs_w.close()
-            if self._results_r is not None:
-                self._results_r.close()
+            for conn in self._pipes:
+                conn.close()
 
 
 #: Worker names, for settings and the command line.
