@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.robot import build_panda
@@ -172,3 +174,18 @@ def test_braking_at_a_waypoint_where_no_joint_moves_ends_at_once(path_dynamics, 
     assert np.isfinite(stop.t_s) and np.isfinite(stop.gamma_end)
     assert stop.gamma_end == pytest.approx(0.2, abs=1e-3)
     assert np.all(np.isfinite(p.ratios(0.1)))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(gamma=st.sampled_from(GAMMAS), speed=st.floats(0.02, 0.3), u=st.floats(-0.2, 1.3))
+def test_the_stop_at_one_time_is_its_dense_state_to_the_bit(path_dynamics, gamma, speed, u):
+    # path_state / state_at are the supervisor's per-cycle calls (scalar); _path_state the dense one.
+    cs = constraint_set("franka", path_dynamics.robot)
+    stop = TimeOptimalStopProblem(path_dynamics, cs, 0.25, gamma, speed, 0.0).braking
+    t = stop.t_start + u * stop.t_s
+    one = stop.path_state(t)
+    dense = stop._path_state(np.array([t]))
+    assert [np.float64(v).tobytes() for v in one] == [d[0].tobytes() for d in dense]
+    q, qd, qdd = stop.state_at(t)
+    jq, jqd, jqdd = stop.joint_state(t)
+    np.testing.assert_allclose(np.stack([q, qd, qdd]), np.stack([jq[0], jqd[0], jqdd[0]]), rtol=0, atol=1e-12)

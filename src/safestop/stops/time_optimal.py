@@ -303,8 +303,20 @@ class TimeOptimalStop(Stop):
         return self.path_state(t)[0]
 
     def path_state(self, t: float) -> tuple[float, float, float]:
-        g, gd, gdd = self._path_state(np.array([t]))
-        return float(g[0]), float(gd[0]), float(gdd[0])
+        """(gamma, gamma_dot, gamma_ddot) at one time: :meth:`_path_state` in scalar
+        arithmetic (the same operations in the same order, so the same doubles), the call of
+        every cycle of an executed stop."""
+        t = float(t)
+        tau = min(max(t - self.t_start, 0.0), self.t_s)
+        k = min(max(int(np.searchsorted(self._t, tau, side="right")) - 1, 0), len(self._s) - 1)
+        r = tau - float(self._t[k])
+        s, x, a, j = float(self._s[k]), float(self._x[k]), float(self._a[k]), float(self._j[k])
+        g = s + r * (x + r * (0.5 * a + r * j / 6.0))
+        gd = x + r * (a + 0.5 * j * r)
+        if gd < 0.0:  # (np.maximum(gd, 0.0): a NaN and -0.0 stay)
+            gd = 0.0
+        gdd = a + j * r
+        return g, 0.0 if tau >= self.t_s else gd, 0.0 if t > self.t_start + self.t_s else gdd
 
     def coulomb_sign(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
