@@ -248,6 +248,37 @@ def test_any_schedule_of_faults_gives_the_python_cycles_results(world, events):
             s.close()
 
 
+def test_with_the_planning_process_the_moving_cycles_run_compiled(world):
+    # The bit-for-bit tests plan inline; the library's default plans in a process, whose results
+    # come back unpickled (arrays with their own dtype instances, for one): the fast path must run
+    # on those too. Paced at the period, so that the worker keeps up as in a control loop.
+    import time
+
+    from safestop.factory import make_constraints, make_supervisor
+    from safestop.robot.bundled import load_robot
+
+    cfg, make_generator, person = world
+    model = load_robot("panda")
+    path = make_generator(cfg, model).sample(0).path
+    sup = make_supervisor(model, path, make_constraints(cfg, model, "paper"), approach="path_consistent",
+                          config=cfg, worker="process")
+    try:
+        q = np.asarray(path.q(0.0), dtype=float)
+        moving = 0
+        t0 = time.perf_counter()
+        for k in range(1500):
+            t = k * PERIOD
+            h = person.ssls(t)
+            out = sup.update(t, HumanObservation(h.a, h.b, h.radius, t), q)
+            q = out.command.q
+            moving += out.diagnostics.state in (State.MOVING, State.RESUMING)
+            time.sleep(max(t0 + (k + 1) * PERIOD - time.perf_counter(), 0.0))
+        assert moving > 500
+        assert sup.n_fast_cycles > 0.5 * moving, (sup.n_fast_cycles, moving, sup._fast.n_python)
+    finally:
+        sup.close()
+
+
 # --- deny by default ------------------------------------------------------------------------
 def test_every_field_of_the_settings_is_classified_for_the_fast_path():
     for cls in (SupervisorSettings, SeparationParameters):

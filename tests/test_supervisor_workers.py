@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -92,6 +92,7 @@ def test_the_process_worker_delivers_every_result_once_in_order_and_drops_cancel
 
 
 @settings(max_examples=80, deadline=None)
+@example(ops=[193, None, 89, 193, 0])  # a wrap's gap still held when the next message is refused
 @given(ops=st.lists(st.one_of(st.integers(0, 200), st.none()), max_size=120))
 def test_the_ring_gives_back_every_message_it_took_in_order_and_refuses_only_when_full(ops):
     ring = _Ring(512)
@@ -104,13 +105,13 @@ def test_the_ring_gives_back_every_message_it_took_in_order_and_refuses_only_whe
         else:
             data = bytes([k % 251]) * op
             k += 1
-            used = sum(8 + (len(m) + 7) // 8 * 8 for m in model)
+            needs = [8 + (len(m) + 7) // 8 * 8 for m in model]
             need = 8 + (op + 7) // 8 * 8
             if ring.put(data):
                 model.append(data)
-            else:  # refused only for want of room: the bytes held, this message and at most
-                # as many again skipped at the end of the buffer exceed it
-                assert used + 2 * need > 512
+            else:  # refused only for want of room: the bytes held, this message, and the one gap
+                # a wrap may leave at the buffer's end (shorter than the message that wrapped)
+                assert sum(needs) + need + max([*needs, need]) > 512
     while model:
         assert ring.get() == model.pop(0)
     assert ring.get() is None
