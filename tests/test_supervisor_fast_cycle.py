@@ -137,6 +137,11 @@ def _malformed(t, obs, q):
     return t, HumanObservation(obs.a[:, :2], obs.b[:, :2], obs.radius, obs.stamp), q
 
 
+def _nan_q_and_malformed_human(t, obs, q):
+    # Both at once: the robot's state is reported first, as the Python cycle does.
+    return _malformed(*_nan_q(t, obs, q))
+
+
 def _strided(t, obs, q):
     qq = np.empty(2 * q.shape[0])
     qq[::2] = q
@@ -145,7 +150,8 @@ def _strided(t, obs, q):
 
 
 FAULTS = {f.__name__[1:]: f for f in (_nan_human, _stale, _future, _missing, _negative_radius, _huge_human, _nan_q,
-                                        _list_q, _tracking, _numpy_time, _malformed, _strided)}
+                                        _list_q, _tracking, _numpy_time, _malformed, _nan_q_and_malformed_human,
+                                        _strided)}
 #: Faults of the clock: the call comes this many periods late (a jump), or at the same time again.
 LATE, REPEAT = "late", "repeat"
 
@@ -220,6 +226,20 @@ def test_bad_data_late_calls_and_a_tracking_fault_give_the_python_cycles_results
         f = pair[0]._fast
         assert f.n_python[fc.HUMAN_DATA] > 0 and f.n_python[fc.TRACKING] > 0 and f.n_python[fc.ROBOT_STATE] > 0
         assert pair[0].n_tracking_faults == 1
+    finally:
+        for s in pair:
+            s.close()
+
+
+@pytest.mark.parametrize("fault", ["nan_q_and_malformed_human", "nan_q", "malformed"])
+def test_bad_data_while_moving_gives_the_python_cycles_cause(world, fault):
+    # The faults above after the first find the robot stopped (each stops it), where the fast
+    # path does not run; here each comes while it moves and the compiled call sees it first.
+    pair = _pair(world, "panda", "path_consistent", 0)
+    try:
+        states = _drive(pair, world[2], 1520, {1500: fault})
+        assert states[1499] in (State.MOVING, State.RESUMING) and states[1500] is State.REACTING
+        assert sum(pair[0]._fast.n_python) > 0
     finally:
         for s in pair:
             s.close()

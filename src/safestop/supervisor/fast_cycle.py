@@ -186,16 +186,16 @@ if njit is not None:
         # The data checks of Supervisor.update (no traceback, no silently wrong number: any doubt
         # is a cycle for the Python path, which names the problem). The shapes first: the caller
         # checked the arrays' types and dimensions only, and the copies below write by them.
+        # The robot's state whole before the person's: a status past ROBOT_STATE says that q (and
+        # qd) are good, which the Python cycle then takes as checked.
         nq, m = qc.shape[0], hac.shape[0]
-        if q.shape[0] != nq or (has_qd and qd.shape[0] != nq):
+        if (q.shape[0] != nq or (has_qd and qd.shape[0] != nq) or not _copy_vector(qc, q, -_HUGE)
+                or (has_qd and not _copy_vector(qdc, qd, -_HUGE))):
             out[STATUS] = ROBOT_STATE
             return
         if (m == 0 or ha.shape[0] != m or ha.shape[1] != 3 or hb.shape[0] != m or hb.shape[1] != 3
                 or hr.shape[0] != m):
             out[STATUS] = HUMAN_DATA
-            return
-        if not _copy_vector(qc, q, -_HUGE) or (has_qd and not _copy_vector(qdc, qd, -_HUGE)):
-            out[STATUS] = ROBOT_STATE
             return
         age = t - stamp
         if not (_copy_rows(hac, ha) and _copy_rows(hbc, hb) and _copy_vector(hrc, hr, 0.0)

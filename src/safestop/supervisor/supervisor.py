@@ -351,6 +351,7 @@ class Supervisor:
         self._last_command_q: np.ndarray | None = None
         self._last_fast: tuple | None = None  # the fields of a check a compiled cycle recorded
         self._fast_check: tuple | None = None  # the check of a compiled call that found this cycle not ordinary
+        self._robot_ok: tuple | None = None  # (q, qd) that call found good
         self._last_c: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = gamma0
@@ -407,6 +408,10 @@ class Supervisor:
         # (time, t_s) of the last two successful solves, for the solver's warm start.
         self._history: tuple[float, float, float, float] = (math.nan,) * 4
         self._ssl_index = np.ascontiguousarray(self.robot.ssl_point_index, dtype=np.int64)
+        # The robot SSLs as a danger's reason names them (formatted once: a decision cycle's time).
+        names = self.robot.ssl_names
+        self._robot_labels = [f"robot SSL {k + 1}" + (f" ({names[k]})" if k < len(names) else "")
+                              for k in range(self.robot.n_ssl)]
         self._fk_points: np.ndarray | None = None
         self._r_v = self.robot.ssl_radii
         self._eps = 1e-9
@@ -606,7 +611,7 @@ class Supervisor:
         :class:`StopReason` whose cause is fail-safe. This cycle then starts a fail-safe stop
         with it, as for bad data given here.
         """
-        self._refilled = self._fast_check = None
+        self._refilled = self._fast_check = self._robot_ok = None
         if self._fast is not None and fault is None:
             try:
                 out = self._fast_update(t, human, q_measured, qd_measured)
@@ -615,10 +620,16 @@ class Supervisor:
             if out is not None:
                 return out
         t, time_problem = self._checked_time(t)
-        q_measured, robot_problem = self._checked_robot_state(q_measured, "joint positions q_measured")
-        if qd_measured is not None:
-            qd_measured, speed_problem = self._checked_robot_state(qd_measured, "joint speeds qd_measured")
-            robot_problem = robot_problem or speed_problem
+        ok = self._robot_ok
+        if ok is not None and ok[0] is q_measured and ok[1] is qd_measured:
+            # The compiled call found these arrays finite float64 (nq,) vectors, each value at
+            # most 1e150 in size: what _checked_robot_state would find, returning them as they are.
+            robot_problem = NO_REASON
+        else:
+            q_measured, robot_problem = self._checked_robot_state(q_measured, "joint positions q_measured")
+            if qd_measured is not None:
+                qd_measured, speed_problem = self._checked_robot_state(qd_measured, "joint speeds qd_measured")
+                robot_problem = robot_problem or speed_problem
         try:
             if fault is not None and not (isinstance(fault, StopReason) and fault.cause.fail_safe):
                 fault = StopReason(StopCause.INTERNAL_ERROR, f"fault: must be a fail-safe StopReason, got {fault!r}")
@@ -716,6 +727,8 @@ class Supervisor:
         status = int(o[fc.STATUS])
         if status != ORDINARY:
             f.n_python[status] += 1
+            if status != fc.ROBOT_STATE:  # (the robot's state is checked first, then the person's)
+                self._robot_ok = (q, qd)
             if status == fc.DANGER or status == fc.TRACKING:
                 # The call made the whole check: the Python cycle that decides takes it
                 # (_scheduled_check, for these same inputs) instead of making it again.
@@ -953,9 +966,9 @@ class Supervisor:
     def _danger(self, chk: _Check, human: HumanObservation | None) -> StopReason:
         """The reason of a danger detection: the closest pair, named where names are known."""
         k, j = chk.pair
-        robot_names = self.robot.ssl_names
         names = getattr(human, "names", None)
-        robot = f"robot SSL {k + 1}" + (f" ({robot_names[k]})" if 0 <= k < len(robot_names) else "")
+        labels = self._robot_labels
+        robot = labels[k] if 0 <= k < len(labels) else f"robot SSL {k + 1}"
         person = f"human SSL {j + 1}"
         if names is not None and len(names) == len(human.radius) and 0 <= j < len(names):
             person += f" ({names[j]})"
