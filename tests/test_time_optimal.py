@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from safestop.paths.path_dynamics import PathDynamics
@@ -177,6 +177,7 @@ def test_braking_at_a_waypoint_where_no_joint_moves_ends_at_once(path_dynamics, 
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@example(gamma=0.15, speed=0.28125, u=0.99609375)  # qdd about -8300 rad/s^2 near the end: round-off of 2e-12
 @given(gamma=st.sampled_from(GAMMAS), speed=st.floats(0.02, 0.3), u=st.floats(-0.2, 1.3))
 def test_the_stop_at_one_time_is_its_dense_state_to_the_bit(path_dynamics, gamma, speed, u):
     # path_state / state_at are the supervisor's per-cycle calls (scalar); _path_state the dense one.
@@ -188,4 +189,5 @@ def test_the_stop_at_one_time_is_its_dense_state_to_the_bit(path_dynamics, gamma
     assert [np.float64(v).tobytes() for v in one] == [d[0].tobytes() for d in dense]
     q, qd, qdd = stop.state_at(t)
     jq, jqd, jqdd = stop.joint_state(t)
-    np.testing.assert_allclose(np.stack([q, qd, qdd]), np.stack([jq[0], jqd[0], jqdd[0]]), rtol=0, atol=1e-12)
+    # (state_at and joint_state evaluate the path by two forms of one formula: to round-off)
+    np.testing.assert_allclose(np.stack([q, qd, qdd]), np.stack([jq[0], jqd[0], jqdd[0]]), rtol=1e-12, atol=1e-12)
