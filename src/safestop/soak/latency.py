@@ -110,7 +110,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     wall = np.empty(n_per_seed * len(seeds))
     own = np.empty_like(wall)
     compiled = np.zeros(wall.shape, dtype=bool)
-    stops = late = done = fast = 0
+    stops = late = done = 0
     budget = None
     k_all = 0
     for seed in seeds:
@@ -155,7 +155,6 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     gc.unfreeze()
             stops += sup.n_stops
             late += sup.n_late_plans
-            fast += sup.n_fast_cycles
             sup.close()
             n_left -= k
             extra += 1
@@ -165,7 +164,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     return LatencyResult(robot, approach, constraints, tuple(seeds), seconds, int(k_all), *_percentiles(wall),
                          *_percentiles(own), int(np.count_nonzero(wall > period * 1e6)),
                          int(np.count_nonzero(wall > b_us)), int(np.count_nonzero(own > b_us)), b_us, stops, late,
-                         done, gc_mode, worker, fast_cycle, fast, fast_median)
+                         done, gc_mode, worker, fast_cycle, int(np.count_nonzero(compiled)), fast_median)
 
 
 def table(results: list[LatencyResult]) -> str:

@@ -380,9 +380,9 @@ class FastCycle:
 
     def arguments(self, m: int, mon) -> tuple:
         """The arguments after the person's data and the entry point, for ``m`` human SSLs and
-        the speed window ``mon`` (None: none)."""
-        if m == self._m and (mon is None or mon._buf_p is self._window[1]):
-            return self._middle, self._entry_point  # (the window's arrays change only with buf_p)
+        the speed window ``mon`` (None: none), built again if either changed. (The supervisor
+        calls it only when ``m`` is not ``_m`` or the window's ``_buf_p`` is not ``_window[1]``:
+        the window's arrays change only with it.)"""
         window = (mon._buf_t, mon._buf_p, mon._sums, mon._xref, mon._st) if mon is not None else self._no_window
         if m != self._m or self._window is None or any(x is not y for x, y in zip(window, self._window)):
             self._m, self._window = m, window

@@ -1266,9 +1266,7 @@ class Supervisor:
         with the largest S_h): what the check reports. No person (no data, a fault): danger.
         """
         if type(human) is not Crowd:
-            v, noise = self._v_used, self._noise_margin
-            age = _data_age(t, float(human.stamp)) if human is not None else 0.0
-            s_h = _human_separation(v, t_reach, t_s, age, noise, self._speed_model)
+            s_h, v, age, noise = self._solo_separation(t, human, t_reach, t_s)
             return (*self._separation_test(human, q_measured, g0, r_sz, s_h), s_h, v, age, noise, self._v_note)
         crowd = human
         if crowd.a.shape[0] == 0:  # nobody in view
@@ -1277,6 +1275,31 @@ class Supervisor:
         margin, dist, pair, danger = self._separation_test(crowd, q_measured, g0, r_sz, inflate)
         k = int(crowd.index[pair[1]]) if pair[1] >= 0 else int(np.argmax(per))
         return margin, dist, pair, danger, float(per[k]), crowd.speed[k], float(ages[k]), crowd.noise[k], crowd.note(k)
+
+    def _compiled_check(self, t: float, e: ScheduledStop, human, q_measured, g0: float, t_reach: float,
+                        t_s: float) -> tuple | None:
+        """This cycle's check as its compiled call made it, when the call was for these same
+        inputs, law state and planned stop, and the S_h the Python cycle computes from its own
+        speed state is the call's to the bit (the same formulas: tests/test_supervisor_fast_cycle.py);
+        else None. As :meth:`_scheduled_check` unpacks it: S_r, r_SZ, then :meth:`_people_test`'s."""
+        pre, self._fast_check = self._fast_check, None
+        if (pre is None or pre[0] != t or pre[1] is not e or pre[2] is not human or pre[3] is not q_measured
+                or pre[4] != g0 or type(human) is Crowd):
+            return None
+        s_h, v, age, noise = self._solo_separation(t, human, t_reach, t_s)
+        if s_h != pre[7]:
+            return None
+        self._fast.n_checks_taken += 1
+        margin = pre[8]
+        return pre[5], pre[6], margin, pre[9], pre[10], _is_danger(margin), s_h, v, age, noise, self._v_note
+
+    def _solo_separation(self, t: float, human: HumanObservation | None, t_reach: float,
+                         t_s: float) -> tuple[float, float, float, float]:
+        """One person's (S_h, speed, data age, noise margin), braking ``t_reach`` after ``t`` and
+        stopping in ``t_s`` (no data: age 0)."""
+        v, noise = self._v_used, self._noise_margin
+        age = _data_age(t, float(human.stamp)) if human is not None else 0.0
+        return _human_separation(v, t_reach, t_s, age, noise, self._speed_model), v, age, noise
 
     def _ahead_check(self, t: float, law: TimingLaw, human: HumanObservation | None,
                      q_measured: np.ndarray | None) -> _Check:
@@ -1351,29 +1374,15 @@ class Supervisor:
         sep = self.settings.separation
         p = e.plan
         g0 = law.state(t)[0]
-        pre, self._fast_check = self._fast_check, None
-        if (pre is not None and pre[0] == t and pre[1] is e and pre[2] is human and pre[3] is q_measured
-                and pre[4] == g0 and type(human) is not Crowd):
-            # This cycle's compiled call made this check (the same inputs, law state and stop):
-            # its zone and closest pair, if S_h, which the Python cycle computes from its own
-            # speed state, is the call's too (the same formulas: tests/test_supervisor_fast_cycle.py).
-            s_r, r_sz = pre[5], pre[6]
-            v, noise, note = self._v_used, self._noise_margin, self._v_note
-            age = _data_age(t, float(human.stamp))
-            s_h = _human_separation(v, start + e.brake_time - t, p.t_s, age, noise, self._speed_model)
-            if s_h == pre[7]:
-                margin, dist, pair = pre[8], pre[9], pre[10]
-                danger = _is_danger(margin)
-                self._fast.n_checks_taken += 1
-            else:
-                pre = None
+        t_reach = start + e.brake_time - t
+        taken = self._compiled_check(t, e, human, q_measured, g0, t_reach, p.t_s)
+        if taken is not None:
+            s_r, r_sz, margin, dist, pair, danger, s_h, v, age, noise, note = taken
         else:
-            pre = None
-        if pre is None:
             s_r = self.pd.swept_distance(g0, e.gamma)
             r_sz = sep.safety_zone_radii(self._r_v, s_r, e.stopping_distance)
             margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
-                human, q_measured, g0, r_sz, t, start + e.brake_time - t, p.t_s)
+                human, q_measured, g0, r_sz, t, t_reach, p.t_s)
         if _above_v_h(v, sep.human_speed):
             self.n_speed_checks += 1
         self._n_checks += 1
