@@ -14,16 +14,17 @@ from hypothesis.extra import numpy as hnp
 
 from safestop.supervisor.causes import StopCause, StopReason
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
-from safestop.supervisor.workers import ProcessWorker, _Ring, _shared_table, _SharedPickler, _SharedUnpickler
+from safestop.supervisor.wire import SharedPickler, SharedUnpickler, shared_table
+from safestop.supervisor.workers import ProcessWorker, _Ring
 
 DTYPES = st.sampled_from([np.float64, np.int64, np.bool_, np.float32, np.dtype(">f8"), np.complex128])
 
 
 def _round_trip(obj, shared=()):
-    table = _shared_table(shared)
+    table = shared_table(shared)
     buf = io.BytesIO()
-    _SharedPickler(buf, {id(o): k for k, o in enumerate(table)}).dump(obj)
-    return _SharedUnpickler(io.BytesIO(buf.getvalue()), table).load()
+    SharedPickler(buf, {id(o): k for k, o in enumerate(table)}).dump(obj)
+    return SharedUnpickler(io.BytesIO(buf.getvalue()), table).load()
 
 
 @settings(max_examples=60, deadline=None)

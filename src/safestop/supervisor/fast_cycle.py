@@ -331,9 +331,9 @@ class FastCycle:
         self._no_window = (np.zeros(3), np.zeros((3, 2, 3)), np.zeros((3, 3, 3)), np.zeros((2, 3)), np.zeros(5))
         #: The law, state and schedule that ``plan`` holds (None: none yet).
         self.law = self.state = self.schedule = None
-        #: The law's start [s], and the planned stop ``plan`` holds with its stop in absolute time.
+        #: The law's start [s], and the planned stop (``ScheduledStop``) that ``plan`` holds.
         self.start = math.nan
-        self.entry = self.stop = None
+        self.entry = None
         self._m = -1
         self._window = None
         self._entry_point = None
@@ -372,7 +372,7 @@ class FastCycle:
         pl[E_TS] = entry.plan.t_s
         pl[E_BRAKE_AT] = self.start + entry.brake_time  # (as Supervisor._scheduled_check adds them)
         self.s_s[:] = entry.stopping_distance
-        self.entry, self.stop = entry, entry.stop(self.start)
+        self.entry = entry  # (its stop is read only if a check is: most are never executed)
         p = entry.plan
         #: The entry's figures in the diagnostics.
         self.flagged = p.flagged and True

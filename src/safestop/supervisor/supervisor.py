@@ -752,7 +752,7 @@ class Supervisor:
         pair = (int(o[fc.K]), int(o[fc.J]))
         # The check as _Check's fields, built only if a Python cycle reads it (:attr:`_last`).
         self._last_c = None
-        self._last_fast = (p.t_s, f.stop, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON,
+        self._last_fast = (e, f.start, p.t_s, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON,
                            None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
                            p.verified, p.verify_added, e.kept_braking)
         g = o[fc.G]
@@ -770,7 +770,8 @@ class Supervisor:
         fields = self._last_fast
         if fields is not None:
             self._last_fast = None
-            self._last_c = _Check(*fields)
+            e, start, t_s, *rest = fields
+            self._last_c = _Check(t_s, e.stop(start), *rest)
         return self._last_c
 
     @_last.setter

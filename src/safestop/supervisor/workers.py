@@ -18,7 +18,6 @@ cycle:
 from __future__ import annotations
 
 import collections
-import io
 import math
 import mmap
 import multiprocessing
@@ -32,11 +31,10 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
-import numpy as np
-
 from safestop.supervisor.causes import StopCause, StopReason
 from safestop.supervisor.memory import own_pages
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
+from safestop.supervisor.wire import ResultDecoder, ResultEncoder, decode_message, encode_jobs, shared_table
 
 PlanFunction = Callable[[PlanJob], ScheduledStop]
 
@@ -172,51 +170,6 @@ IDLE_POLL = 0.0005
 CHILD_NICENESS = 10
 
 
-def _shared_table(shared: tuple) -> tuple:
-    """The objects a result refers to instead of carrying: those the supervisor names
-    (``bind``'s ``shared``) and the stop causes (an enum member unpickles by a call)."""
-    return (*shared, *StopCause)
-
-
-#: The dtypes of the arrays in results, sent as their index (a dtype costs more to unpickle than
-#: its array; looked up by equality: an array made by compiled code has its own equal instance).
-_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_))
-_DTYPE_INDEX = {d: k for k, d in enumerate(_DTYPES)}
-
-
-def _array(data: bytes, dtype: np.dtype | int, shape: tuple) -> np.ndarray:
-    """An array from its bytes (writable: its own buffer); ``dtype`` may be an index of :data:`_DTYPES`."""
-    a = np.frombuffer(bytearray(data), _DTYPES[dtype] if type(dtype) is int else dtype)
-    return a if len(shape) == 1 else a.reshape(shape)
-
-
-class _SharedPickler(pickle.Pickler):
-    """Pickles a result with the objects both processes hold (by their index) left out, and
-    arrays as their bytes (NumPy's own reduction costs some 5 us per array to unpickle)."""
-
-    def __init__(self, file, ids: dict[int, int]) -> None:
-        super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
-        self._ids = ids
-
-    def persistent_id(self, obj):
-        return self._ids.get(id(obj))
-
-    def reducer_override(self, obj):
-        if type(obj) is np.ndarray and not obj.dtype.hasobject:
-            k = _DTYPE_INDEX.get(obj.dtype)
-            return _array, (obj.tobytes(), obj.dtype if k is None else k, obj.shape)
-        return NotImplemented
-
-
-class _SharedUnpickler(pickle.Unpickler):
-    def __init__(self, file, shared: tuple) -> None:
-        super().__init__(file)
-        self._shared_objects = shared
-
-    def persistent_load(self, pid):
-        return self._shared_objects[pid]
-
-
 def _take(waiting: collections.deque, msg, laws: dict) -> None:
     """A message of the parent: a batch of jobs (a list of (generation, index, brake time,
     law or None) tuples: a generation's law comes with its first job only, and ``laws`` keeps
@@ -244,18 +197,22 @@ class _Ring:
     x86-64 only (:data:`RING_TRANSPORT`), pipes elsewhere.
     """
 
-    _WRAP = np.uint64(2**64 - 1)
+    _WRAP = 2**64 - 1
 
     def __init__(self, capacity: int) -> None:
+        if capacity % 8:
+            raise ValueError(f"a ring's capacity must be a multiple of 8 bytes, got {capacity}")
         self.capacity = capacity
         self._mm = mmap.mmap(-1, 16 + capacity)
         self._mm.write(bytes(16 + capacity))  # every page touched now, not in a cycle
-        self._pos = np.frombuffer(self._mm, dtype=np.uint64, count=2)  # head, tail
-        self._words = np.frombuffer(self._mm, dtype=np.uint64, offset=16)
+        # 8-byte words: [0] the head, [1] the tail, then the buffer (a memoryview's items are
+        # Python ints: cheaper to read than a NumPy array's in a cycle).
+        self._w = memoryview(self._mm).cast("Q")
 
     def put(self, data: bytes) -> bool:
         """Append ``data`` (False: no room now)."""
-        head, tail = int(self._pos[0]), int(self._pos[1])
+        w = self._w
+        head, tail = w[0], w[1]
         cap = self.capacity
         n = len(data)
         need = 8 + (n + 7) // 8 * 8
@@ -266,29 +223,29 @@ class _Ring:
         if head + skip + need - tail > cap:
             return False
         if skip:
-            self._words[at // 8] = self._WRAP
+            w[2 + at // 8] = self._WRAP
             head += skip
             at = 0
         self._mm[16 + at + 8:16 + at + 8 + n] = data
-        self._words[at // 8] = n
-        self._pos[0] = head + need  # (last: the message is complete before it is seen)
+        w[2 + at // 8] = n
+        w[0] = head + need  # (last: the message is complete before it is seen)
         return True
 
     def get(self) -> bytes | None:
         """The next message (None: none)."""
-        tail = int(self._pos[1])
-        if tail == int(self._pos[0]):
+        w = self._w
+        tail = w[1]
+        if tail == w[0]:
             return None
         cap = self.capacity
         at = tail % cap
-        n = self._words[at // 8]
+        n = w[2 + at // 8]
         if n == self._WRAP:
             tail += cap - at
             at = 0
-            n = self._words[0]
-        n = int(n)
+            n = w[2]
         data = self._mm[16 + at + 8:16 + at + 8 + n]
-        self._pos[1] = tail + 8 + (n + 7) // 8 * 8
+        w[1] = tail + 8 + (n + 7) // 8 * 8
         return data
 
 
@@ -333,12 +290,6 @@ class _PipeOut:
         return True
 
 
-def _result_bytes(result: ScheduledStop, ids: dict[int, int]) -> bytes:
-    buf = io.BytesIO()
-    _SharedPickler(buf, ids).dump(result)
-    return buf.getvalue()
-
-
 def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], parent: int) -> None:
     """The child's loop: take the jobs in order, skip cancelled generations, send the results.
 
@@ -355,10 +306,11 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], paren
     waiting: collections.deque = collections.deque()
     laws: dict = {}
     oldest = 0
+    encoder = ResultEncoder(ids)
     while True:
         try:
             while (data := jobs.get()) is not None:
-                _take(waiting, pickle.loads(data), laws)
+                _take(waiting, decode_message(data), laws)
         except (EOFError, OSError):
             return
         if not waiting:
@@ -376,11 +328,11 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], paren
         oldest = max([oldest] + [m for m in waiting if isinstance(m, int)])
         if msg.generation < oldest:
             continue
-        data = _result_bytes(plan(msg), ids)
+        data = encoder.encode(plan(msg))
         if len(data) > RESULT_RING // 4:  # (never seen: a result is a few kB) a fail-safe stop, not a crash
-            data = _result_bytes(ScheduledStop(
+            data = encoder.encode(ScheduledStop(
                 msg.generation, msg.index, msg.brake_time, math.nan, math.nan, math.nan, None, None, 0.0,
-                StopReason(StopCause.INTERNAL_ERROR, f"planning: a result of {len(data)} bytes")), ids)
+                StopReason(StopCause.INTERNAL_ERROR, f"planning: a result of {len(data)} bytes")))
         try:
             while not results.put(data):  # full: the parent takes one result per cycle
                 if os.getppid() != parent:
@@ -428,9 +380,9 @@ class ProcessWorker(PlanningWorker):
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("fork")
-        table = _shared_table(self._shared)
+        table = shared_table(self._shared)
         ids = {id(obj): k for k, obj in enumerate(table)}
-        self._table = table
+        self._decoder = ResultDecoder(table)
         if self.ring:
             self._jobs, self._results = _Ring(JOB_RING), _Ring(RESULT_RING)
             child = (self._jobs, self._results)
@@ -450,10 +402,10 @@ class ProcessWorker(PlanningWorker):
         # Copy the pages shared with the child now, not in the cycles that first write them.
         self.owned_bytes = own_pages()
 
-    def _send(self, message) -> None:
-        """Hand ``message`` over, after those still waiting for room (none waits, but for a
+    def _send(self, data: bytes) -> None:
+        """Hand ``data`` over, after those still waiting for room (none waits, but for a
         child that has stopped taking jobs: its stops are then late, a fail-safe stop)."""
-        self._outbox.append(pickle.dumps(message, pickle.HIGHEST_PROTOCOL))
+        self._outbox.append(data)
         self._send_waiting()
 
     def submit(self, jobs):
@@ -468,7 +420,7 @@ class ProcessWorker(PlanningWorker):
             law = job.law if job.generation != self._law_sent else None
             self._law_sent = job.generation
             msg.append((job.generation, job.index, job.brake_time, law))
-        self._send(msg)
+        self._send(encode_jobs(msg))
 
     def poll(self):
         if self._results is None:
@@ -486,7 +438,7 @@ class ProcessWorker(PlanningWorker):
                 break
             if data is None:
                 break
-            entry = _SharedUnpickler(io.BytesIO(data), self._table).load()
+            entry = self._decoder.decode(data)
             if entry.generation >= self._oldest:
                 out.append(entry)
         return out
@@ -502,7 +454,7 @@ class ProcessWorker(PlanningWorker):
     def cancel_before(self, generation):
         self._oldest = max(self._oldest, generation)
         if self._proc is not None and not self._closed:
-            self._send(int(generation))
+            self._send(pickle.dumps(int(generation)))
 
     @property
     def alive(self) -> bool:
@@ -514,7 +466,7 @@ class ProcessWorker(PlanningWorker):
             return
         self._closed = True
         if self._proc is not None:
-            self._send(None)
+            self._send(pickle.dumps(None))
             self._proc.join(timeout=2.0)
             if self._proc.is_alive():
                 self._proc.terminate()
