@@ -9,7 +9,7 @@ so one feasibility test costs n_instants x nq multiply-adds.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -123,7 +123,7 @@ class PathConsistentStop(Stop):
             return pd.swept_distance(law.gamma0, g_end)
         return pd.swept_distance(law.gamma0, g_rev) + pd.swept_distance(g_rev, g_end)
 
-    @property
+    @cached_property
     def final_configuration(self) -> np.ndarray:
         return self.pd.path.q(self.law.gamma_end)
 
@@ -133,7 +133,7 @@ class PathConsistentStop(Stop):
 
     @property
     def resume_gamma(self) -> float:
-        return float(np.clip(self.law.gamma_end, 0.0, 1.0))
+        return min(max(float(self.law.gamma_end), 0.0), 1.0)  # (np.clip costs a cycle 10-40 us)
 
 
 class PathConsistentStopProblem(StopProblem):

@@ -31,6 +31,7 @@ zero together with the speed (switching when x <= gamma_ddot^2 / (2 J)).
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 
@@ -326,7 +327,7 @@ class TimeOptimalStop(Stop):
     def stopping_distance(self) -> np.ndarray:
         return self.pd.swept_distance(self.gamma0, self.gamma_end)
 
-    @property
+    @cached_property
     def final_configuration(self) -> np.ndarray:
         return self.pd.path.q(self.gamma_end)
 
@@ -336,7 +337,7 @@ class TimeOptimalStop(Stop):
 
     @property
     def resume_gamma(self) -> float:
-        return float(np.clip(self.gamma_end, 0.0, 1.0))
+        return min(max(float(self.gamma_end), 0.0), 1.0)  # (np.clip costs a cycle 10-40 us)
 
 
 class TimeOptimalStopProblem(StopProblem):

@@ -42,9 +42,9 @@ njit = optional_njit()
 
 #: What :func:`ordinary_cycle` found (``out[STATUS]``): the cycle is ordinary, or why the
 #: Python cycle must run it.
-ORDINARY, ROBOT_STATE, HUMAN_DATA, END_OF_PATH, END_OF_BLEND, TOO_FAST, DANGER, TRACKING = range(8)
+ORDINARY, ROBOT_STATE, HUMAN_DATA, END_OF_PATH, TOO_FAST, DANGER, TRACKING, AT_REST = range(8)
 WHY = ("ordinary", "measured robot state not finite", "human data not finite, negative, stale or from the future",
-       "end of the path", "end of the resume blend", "person too fast", "danger", "tracking error")
+       "end of the path", "person too fast", "danger", "tracking error", "the stop comes to rest")
 
 # The constants (``par``): set at set-up.
 (P_EPS, P_MAX_AGE, P_XI, P_V_H, P_V_MAX, P_GATE, P_MAX_OUT, P_WINDOW, P_MIN_SAMPLES, P_MIN_SPAN, P_NOISE_FACTOR,
@@ -55,10 +55,17 @@ N_PAR = 17
 N_PLAN = 10
 #: The law codes of ``plan[L_KIND]``.
 LAW_NOMINAL, LAW_RESUME = 0, 1
+# The stop being executed (``brake``), for :func:`braking_cycle`: the state's code, when it starts
+# braking and comes to rest, the stop's kind and shift, and its cubic law on the path (or, for
+# the quintic stop, t_start and t_s).
+(B_STATE, B_START, B_END, B_KIND, B_SHIFT, B_T0, B_G0, B_GD0, B_GDD0, B_TS, B_K) = range(11)
+N_BRAKE = 11
+#: The stop codes of ``brake[B_KIND]``.
+STOP_CUBIC, STOP_QUINTIC = 0, 1
 # What the call found (``out``).
 (STATUS, G, GD, GDD, MARGIN, K, J, DIST, S_H, AGE, V, NOISE_MARGIN, ESTIMATE, NOTE, EVENT, OBSERVED, SPEED, NOISE,
- PEAK, PEAK_T) = range(20)
-N_OUT = 20
+ PEAK, PEAK_T, STATE_AFTER) = range(21)
+N_OUT = 21
 #: Values larger than this in the inputs are not taken (their sums could overflow, which the
 #: Python cycle's finiteness test of the sums would reject): such a cycle runs in Python.
 _HUGE = 1e150
@@ -131,10 +138,13 @@ if njit is not None:
     from safestop.paths.quintic_path import _reference_into
     from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch_into
     from safestop.separation.protective_distance import human_separation, zone_radius
+    from safestop.stops._quintic_kernel import horner_into
+    from safestop.supervisor.cycle import REACTING as REACTING_CODE
+    from safestop.supervisor.cycle import STOPPED as STOPPED_CODE
     from safestop.supervisor.cycle import data_age, is_danger, path_done, top_of_cycle
     from safestop.supervisor.monitors import _step, max_abs_diff, window_filled
     from safestop.supervisor.speed_pool import speed_choice
-    from safestop.timing.laws import nominal_state, resume_state
+    from safestop.timing.laws import cubic_state, nominal_state, resume_state
 
     @njit(cache=True, _nrt=False)
     def _copy_rows(dst, src):
@@ -159,6 +169,57 @@ if njit is not None:
             dst[i] = x
         return True
 
+    @njit(cache=True, _nrt=False, inline="always")
+    def _inputs(par, t, q, qd, has_qd, ha, hb, hr, stamp, qc, qdc, hac, hbc, hrc, out):
+        """The data checks of Supervisor.update, copying the inputs into ``qc`` .. ``hrc``:
+        :data:`ORDINARY` or why the Python cycle must run (no traceback, no silently wrong
+        number: any doubt is a cycle for the Python path, which names the problem). The shapes
+        first: the caller checked the arrays' types and dimensions only, and the copies write
+        by them. The robot's state whole before the person's: a status past ROBOT_STATE says
+        that q (and qd) are good, which the Python cycle then takes as checked."""
+        eps = par[P_EPS]
+        out[OBSERVED] = 0.0
+        nq, m = qc.shape[0], hac.shape[0]
+        if (q.shape[0] != nq or (has_qd and qd.shape[0] != nq) or not _copy_vector(qc, q, -_HUGE)
+                or (has_qd and not _copy_vector(qdc, qd, -_HUGE))):
+            return ROBOT_STATE
+        if (m == 0 or ha.shape[0] != m or ha.shape[1] != 3 or hb.shape[0] != m or hb.shape[1] != 3
+                or hr.shape[0] != m):
+            return HUMAN_DATA
+        age = t - stamp
+        if not (_copy_rows(hac, ha) and _copy_rows(hbc, hb) and _copy_vector(hrc, hr, 0.0)
+                and -eps <= age <= par[P_MAX_AGE] + eps):
+            return HUMAN_DATA
+        return ORDINARY
+
+    @njit(cache=True, _nrt=False, inline="always")
+    def _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums, xref, st, hac, hbc, out):
+        """The human-speed monitor (HumanSpeedMonitor.update and PersonSpeed.observe) on the
+        checked data: steps the window, writes what the monitor and the person record into
+        ``out`` and returns the speed and noise margin S_h uses."""
+        event = 0
+        if stamp > last_stamp:
+            sp, ns, event = _step(buf_t, buf_p, sums, xref, st, stamp, hac, hbc, par[P_GATE], par[P_MAX_OUT],
+                                  par[P_WINDOW])
+            if sp >= 0.0:
+                speed, noise = sp, ns
+            last_stamp = stamp
+        est = speed if window_filled(buf_t, st, par[P_MIN_SAMPLES], par[P_MIN_SPAN]) else math.nan
+        v_used, noise_margin, note, peak, peak_t = speed_choice(est, noise, par[P_V_H], par[P_V_MAX],
+                                                                par[P_NOISE_FACTOR], par[P_MEMORY], peak, peak_t,
+                                                                stamp)
+        out[OBSERVED] = 1.0
+        out[EVENT] = event
+        out[SPEED] = speed
+        out[NOISE] = noise
+        out[PEAK] = peak
+        out[PEAK_T] = peak_t
+        out[ESTIMATE] = est
+        out[NOTE] = note
+        out[V] = v_used
+        out[NOISE_MARGIN] = noise_margin
+        return v_used, noise_margin
+
     @njit(cache=True, _nrt=False)
     def ordinary_cycle(par, plan, s_s, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak, peak_t,
                        v_used, noise_margin, buf_t, buf_p, sums, xref, st, w_table, waypoints, delta, chain, points,
@@ -182,31 +243,13 @@ if njit is not None:
         what the monitor and the person record), whatever the status.
         """
         eps = par[P_EPS]
-        out[OBSERVED] = 0.0
-        # The data checks of Supervisor.update (no traceback, no silently wrong number: any doubt
-        # is a cycle for the Python path, which names the problem). The shapes first: the caller
-        # checked the arrays' types and dimensions only, and the copies below write by them.
-        # The robot's state whole before the person's: a status past ROBOT_STATE says that q (and
-        # qd) are good, which the Python cycle then takes as checked.
-        nq, m = qc.shape[0], hac.shape[0]
-        if (q.shape[0] != nq or (has_qd and qd.shape[0] != nq) or not _copy_vector(qc, q, -_HUGE)
-                or (has_qd and not _copy_vector(qdc, qd, -_HUGE))):
-            out[STATUS] = ROBOT_STATE
+        status = _inputs(par, t, q, qd, has_qd, ha, hb, hr, stamp, qc, qdc, hac, hbc, hrc, out)
+        if status != ORDINARY:
+            out[STATUS] = status
             return
-        if (m == 0 or ha.shape[0] != m or ha.shape[1] != 3 or hb.shape[0] != m or hb.shape[1] != 3
-                or hr.shape[0] != m):
-            out[STATUS] = HUMAN_DATA
-            return
-        age = t - stamp
-        if not (_copy_rows(hac, ha) and _copy_rows(hbc, hb) and _copy_vector(hrc, hr, 0.0)
-                and -eps <= age <= par[P_MAX_AGE] + eps):
-            out[STATUS] = HUMAN_DATA
-            return
-        # Supervisor._update: the transition at the top of a resuming cycle, the end of the path.
-        state = int(plan[L_STATE])
-        if top_of_cycle(state, t, math.inf, math.inf, plan[L_RESUME_END], eps) != state:
-            out[STATUS] = END_OF_BLEND
-            return
+        # Supervisor._update: the transition at the top of a resuming cycle (to moving at the end of
+        # the blend: the state alone changes), the end of the path.
+        out[STATE_AFTER] = top_of_cycle(int(plan[L_STATE]), t, math.inf, math.inf, plan[L_RESUME_END], eps)
         if plan[L_KIND] == LAW_NOMINAL:
             g, gd, gdd = nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
         else:
@@ -215,30 +258,10 @@ if njit is not None:
         if path_done(g) or not g == g:  # (NaN: the Python cycle decides)
             out[STATUS] = END_OF_PATH
             return
-        # The human-speed monitor (HumanSpeedMonitor.update and PersonSpeed.observe).
         if par[P_MONITOR] != 0.0:
-            event = 0
-            if stamp > last_stamp:
-                sp, ns, event = _step(buf_t, buf_p, sums, xref, st, stamp, hac, hbc, par[P_GATE], par[P_MAX_OUT],
-                                      par[P_WINDOW])
-                if sp >= 0.0:
-                    speed, noise = sp, ns
-                last_stamp = stamp
-            est = speed if window_filled(buf_t, st, par[P_MIN_SAMPLES], par[P_MIN_SPAN]) else math.nan
-            v_used, noise_margin, note, peak, peak_t = speed_choice(est, noise, par[P_V_H], par[P_V_MAX],
-                                                                    par[P_NOISE_FACTOR], par[P_MEMORY], peak,
-                                                                    peak_t, stamp)
-            out[OBSERVED] = 1.0
-            out[EVENT] = event
-            out[SPEED] = speed
-            out[NOISE] = noise
-            out[PEAK] = peak
-            out[PEAK_T] = peak_t
-            out[ESTIMATE] = est
-            out[NOTE] = note
-            out[V] = v_used
-            out[NOISE_MARGIN] = noise_margin
-            if est > par[P_V_MAX]:
+            v_used, noise_margin = _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums,
+                                            xref, st, hac, hbc, out)
+            if out[ESTIMATE] > par[P_V_MAX]:
                 out[STATUS] = TOO_FAST
                 return
         # Supervisor._scheduled_check: the zone of the planned stop and the SSM test.
@@ -249,6 +272,7 @@ if njit is not None:
         s_h = human_separation(v_used, plan[E_BRAKE_AT] - t, plan[E_TS], age, noise_margin, int(par[P_SPEED_MODEL]))
         for j in range(hrc.shape[0]):
             off_b[j] = hrc[j] + s_h
+        nq = qc.shape[0]
         point_kinematics_batch_into(chain, points, qc.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY,
                                     dkin)
         margin, k, j, dist = _closest(pos[0], ssl_index, hac, hbc, r_sz, off_b, _PAR2, _FLOOR)
@@ -266,8 +290,66 @@ if njit is not None:
                 return
         out[STATUS] = ORDINARY
 
+    @njit(cache=True, _nrt=False)
+    def braking_cycle(par, plan, brake, poly, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak,
+                      peak_t, buf_t, buf_p, sums, xref, st, waypoints, delta, qc, qdc, hac, hbc, hrc, out, cq, cqd,
+                      cqdd):
+        """The supervisor's cycle at ``t`` while it reacts or brakes, if it is ordinary: no check
+        (the robot is committed to its stop), the data checks and the person's speed window as
+        in :func:`ordinary_cycle`, the command and the tracking monitor.
 
-__all__ = ["SUPPORTED", "WHY", "ordinary_cycle", "refusal"]
+        ``brake`` (``B_*``) holds the state's code, the stop's phase boundaries and the stop
+        being executed: while reacting the command is the law's (``plan``, as in
+        :func:`ordinary_cycle`); while stopping, the path-consistent stop's cubic law on the path
+        (:func:`~safestop.timing.laws.cubic_state`, then the path reference) or the quintic
+        stop's polynomials ``poly`` (``QuinticStop.state_at``), at ``t`` minus the stop's shift.
+        ``out[STATE_AFTER]`` is the state after the transition at the top of the cycle
+        (:func:`~safestop.supervisor.cycle.top_of_cycle`); the cycle at which the robot comes to
+        rest is not ordinary (the Python cycle enters the rest). ``out[G]`` is the command's
+        path parameter (NaN off the path's parametrisation: the quintic stop)."""
+        eps = par[P_EPS]
+        status = _inputs(par, t, q, qd, has_qd, ha, hb, hr, stamp, qc, qdc, hac, hbc, hrc, out)
+        if status != ORDINARY:
+            out[STATUS] = status
+            return
+        # Supervisor._update: the transitions at the top of the cycle (reacting to stopping: the
+        # state alone changes, and the supervisor prepares the rest as it does while stopping).
+        state = top_of_cycle(int(brake[B_STATE]), t, brake[B_START], brake[B_END], math.inf, eps)
+        if state == STOPPED_CODE:
+            out[STATUS] = AT_REST
+            return
+        out[STATE_AFTER] = state
+        if par[P_MONITOR] != 0.0:
+            _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums, xref, st, hac, hbc, out)
+            if out[ESTIMATE] > par[P_V_MAX]:
+                out[STATUS] = TOO_FAST
+                return
+        # Supervisor._command.
+        kind = brake[B_KIND]
+        if state == REACTING_CODE:
+            if plan[L_KIND] == LAW_NOMINAL:
+                g, gd, gdd = nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
+            else:
+                g, gd, gdd = resume_state(plan[L_T0], plan[L_G0], plan[L_RATE], plan[L_BLEND], t)
+            _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
+        elif kind == STOP_CUBIC:
+            g, gd, gdd = cubic_state(brake[B_T0], brake[B_G0], brake[B_GD0], brake[B_GDD0], brake[B_TS], brake[B_K],
+                                     t - brake[B_SHIFT])
+            _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
+        else:
+            tau = min(max(t - brake[B_SHIFT] - brake[B_T0], 0.0), brake[B_TS])
+            horner_into(poly, tau, cq, cqd, cqdd)
+            g = math.nan
+        out[G] = g
+        if par[P_TRACKING] != 0.0:
+            worst, _ = max_abs_diff(qc, cq)
+            if not worst <= par[P_TRACKING_LIMIT]:
+                out[STATUS] = TRACKING
+                return
+        out[STATUS] = ORDINARY
+
+
+__all__ = ["SUPPORTED", "WHY", "braking_cycle", "ordinary_cycle", "refusal"]
 
 
 class FastCycle:
@@ -331,18 +413,27 @@ class FastCycle:
         self._no_window = (np.zeros(3), np.zeros((3, 2, 3)), np.zeros((3, 3, 3)), np.zeros((2, 3)), np.zeros(5))
         #: The law, state and schedule that ``plan`` holds (None: none yet).
         self.law = self.state = self.schedule = None
+        self.state_code = -1
         #: The law's start [s], and the planned stop (``ScheduledStop``) that ``plan`` holds.
         self.start = math.nan
         self.entry = None
+        #: The stop :func:`braking_cycle` executes (``brake``, and ``poly`` for a quintic stop), and
+        #: the state it was written for (None: none yet).
+        self.brake = np.full(N_BRAKE, math.nan)
+        self._no_poly = np.zeros((6, nq))
+        self.poly = self._no_poly
+        self.brake_stop = self.brake_state = None
+        self._path = sup.path
         self._m = -1
         self._window = None
-        self._entry_point = None
+        self._entry_point = self._brake_entry = None
         # The entry point, compiled (or loaded from the kernel cache) at set-up, not in a cycle:
         # its types do not depend on the number of SSLs or on the window's arrays.
         self.arguments(1, None)
         self._m = -1
-        #: Cycles run compiled, and the cycles that went to Python after a call, by :data:`WHY`.
-        self.n_cycles = 0
+        #: Cycles run compiled (of them, reacting or stopping: ``n_brake_cycles``), and the cycles
+        #: that went to Python after a call, by :data:`WHY`.
+        self.n_cycles = self.n_brake_cycles = 0
         self.n_python = [0] * len(WHY)
         #: Checks of calls that went to Python (danger, tracking) that the Python cycle took as made.
         self.n_checks_taken = 0
@@ -363,6 +454,7 @@ class FastCycle:
             pl[L_RESUME_END] = law.t_start + law.blend if state_code == 4 else math.inf
         pl[L_STATE] = state_code
         self.law, self.state, self.start, self.schedule = law, state, start, schedule
+        self.state_code = state_code
         self.entry = None
 
     def set_entry(self, entry) -> None:
@@ -378,17 +470,47 @@ class FastCycle:
         self.flagged = p.flagged and True
         self.fallback_kind = p.fallback.kind if p.fallback is not None else ""
 
+    def set_brake(self, stop, state, state_code: int) -> bool:
+        """The stop being executed and the state (reacting or stopping) for :func:`braking_cycle`;
+        False for a stop it does not execute (the Python cycle then runs): only the
+        path-consistent stop on the supervisor's path and the quintic stop, shifted or not."""
+        from safestop.stops.base import ShiftedStop
+        from safestop.stops.path_consistent import PathConsistentStop
+        from safestop.stops.quintic import QuinticStop
+        from safestop.timing.laws import CubicStopLaw
+
+        planned, shift = (stop.planned, stop.shift) if type(stop) is ShiftedStop else (stop, 0.0)
+        b = self.brake
+        if type(planned) is PathConsistentStop and type(planned.law) is CubicStopLaw and planned.pd.path is self._path:
+            law = planned.law
+            b[B_KIND], b[B_T0], b[B_G0], b[B_GD0], b[B_GDD0], b[B_TS], b[B_K] = (
+                STOP_CUBIC, law.t_start, law.gamma0, law.gamma_dot0, law.gamma_ddot0, law.t_s, law.k)
+            poly = self._no_poly
+        elif type(planned) is QuinticStop:
+            poly = planned.polynomial
+            if poly.shape != self._no_poly.shape or poly.dtype != np.float64 or not poly.flags.c_contiguous:
+                return False
+            b[B_KIND], b[B_T0], b[B_TS] = STOP_QUINTIC, planned.t_start, planned.t_s
+        else:
+            return False
+        b[B_STATE], b[B_SHIFT], b[B_START], b[B_END] = state_code, shift, stop.t_start, stop.t_end
+        self.brake_stop, self.brake_state, self.poly = stop, state, poly
+        return True
+
     def arguments(self, m: int, mon) -> tuple:
         """The arguments after the person's data and the entry point, for ``m`` human SSLs and
         the speed window ``mon`` (None: none), built again if either changed. (The supervisor
         calls it only when ``m`` is not ``_m`` or the window's ``_buf_p`` is not ``_window[1]``:
-        the window's arrays change only with it.)"""
+        the window's arrays change only with it.) Those of :func:`braking_cycle` are
+        ``brake_middle`` and ``brake_entry``, built with them."""
         window = (mon._buf_t, mon._buf_p, mon._sums, mon._xref, mon._st) if mon is not None else self._no_window
         if m != self._m or self._window is None or any(x is not y for x, y in zip(window, self._window)):
             self._m, self._window = m, window
             hum = (np.empty((m, 3)), np.empty((m, 3)), np.empty(m))
             self._middle = (*window, *self.tables, *self._robot_work, *hum, *self._kin_work, np.empty(m), self.out)
+            self.brake_middle = (*window, self.tables[1], self.tables[2], *self._robot_work, *hum, self.out)
             self._entry_point = self._entry_point or self._compile()
+            self.brake_entry = self._brake_entry = self._brake_entry or self._compile_brake()
         return self._middle, self._entry_point
 
     def _compile(self):
@@ -406,6 +528,21 @@ class FastCycle:
         if sig not in ordinary_cycle.overloads:
             ordinary_cycle.compile(sig)
         return ordinary_cycle.get_overload(sig)
+
+    def _compile_brake(self):
+        """The entry point of :func:`braking_cycle`, as :meth:`_compile`."""
+        import numba
+        from numba import types
+
+        f8 = types.float64
+        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
+        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.brake), numba.typeof(self.poly),
+                f8, any1, any1, types.boolean, any2, any2, any1, *(f8,) * 6)
+        tail = (numba.typeof(np.empty(self.nq)),) * 3
+        sig = (*head, *(numba.typeof(x) for x in self.brake_middle), *tail)
+        if sig not in braking_cycle.overloads:
+            braking_cycle.compile(sig)
+        return braking_cycle.get_overload(sig)
 
 
 __all__ += ["FastCycle"]

@@ -70,6 +70,22 @@ _human_separation = plain(human_separation)
 _path_done, _data_age, _above_v_h = plain(cycle.path_done), plain(cycle.data_age), plain(cycle.above_v_h)
 _F64 = np.dtype(np.float64)
 _MOVING, _RESUMING, _NO_CAUSE = State.MOVING, State.RESUMING, StopCause.NONE
+_REACTING, _STOPPING = State.REACTING, State.STOPPING
+
+
+def _record_speed(o: list, mon: HumanSpeedMonitor, solo: PersonSpeed, stamp: float) -> None:
+    """Record the speed window's step that a compiled cycle took (``o``: its ``out``), as
+    ``HumanSpeedMonitor.update`` and ``PersonSpeed.observe`` do."""
+    if stamp > mon._last_stamp:
+        mon._last_stamp = stamp
+        event = o[fc.EVENT]
+        if event == 1.0:
+            mon.outliers += 1
+        elif event == 2.0:
+            mon.restarts += 1
+    mon._speed, mon._noise = o[fc.SPEED], o[fc.NOISE]
+    solo.estimate, solo.v_used, solo.noise_margin = o[fc.ESTIMATE], o[fc.V], o[fc.NOISE_MARGIN]
+    solo.note, solo._peak, solo._peak_t = NOTES[int(o[fc.NOTE])], o[fc.PEAK], o[fc.PEAK_T]
 _CHANGING = (State.REACTING, State.STOPPING, State.RESUMING)
 
 @dataclass
@@ -546,13 +562,22 @@ class Supervisor:
         return self._resume_at_zero.shifted(t)
 
     def _prepare_rest(self) -> None:
-        """While braking (planning ahead): request the first stops of the resume law from the
-        stop's rest point, so that the cycle that comes to rest finds them planned (it would
-        otherwise start a new schedule and hand its first jobs over, the costliest cycle of
-        a stop), and the robot can resume as soon as the way is clear."""
-        self._resume_law(0.0, self.stop.resume_gamma)  # (built once per rest point)
-        self._ahead.use(self._resume_at_zero)
+        """While reacting and braking (planning ahead): request the first stops of the resume
+        law from the stop's rest point, so that the cycle that comes to rest finds them planned
+        (it would otherwise start a new schedule and hand its first jobs over, the costliest
+        cycle of a stop), and the robot can resume as soon as the way is clear. The first
+        cycle after the decision does the most of it (a new schedule). What the cycle that
+        comes to rest reads is made ready here, in cycles that decide nothing: the rest
+        configuration (kept by the stop) and the stop its first check takes (a stop from the
+        planning process is unpickled when first read)."""
+        stop = self.stop
+        stop.final_configuration  # noqa: B018 - computed once, here rather than at rest
+        self._resume_law(0.0, stop.resume_gamma)  # (built once per rest point)
+        sch = self._ahead.use(self._resume_at_zero)
         self._ahead.refill(0)
+        e = sch.entries.get(0)
+        if e is not None and e.plan is not None:
+            e.plan.stop  # noqa: B018
 
     def close(self) -> None:
         """Stop the planning worker (the supervisor must not be updated afterwards)."""
@@ -648,8 +673,10 @@ class Supervisor:
         and the check is recorded for later (:attr:`_last` builds it when a Python cycle reads
         it)."""
         state = self.state
-        if ((state is not _MOVING and state is not _RESUMING) or self._stop_request.cause is not _NO_CAUSE
-                or self.fault.cause is not _NO_CAUSE):
+        if self._stop_request.cause is not _NO_CAUSE or self.fault.cause is not _NO_CAUSE:
+            return None
+        braking = state is not _MOVING and state is not _RESUMING
+        if braking and state is not _REACTING and state is not _STOPPING:
             return None
         f = self._fast
         # The time check of _checked_time: only a call that advances within the watchdog's limit.
@@ -675,6 +702,8 @@ class Supervisor:
             if not isinstance(stamp, float):
                 return None
             stamp = float(stamp)
+        if braking:
+            return self._fast_brake(t, q, qd, a, b, r, stamp)
         # _ahead_check: the law's schedule, as the Python cycle would take it.
         law, ahead = self.law, self._ahead
         sch = ahead.schedule
@@ -712,18 +741,8 @@ class Supervisor:
             entry_point(f.par, f.plan, f.s_s, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used,
                         solo.noise_margin, *middle, cq, cqd, cqdd, r_sz, s_r)
         o = f.out.tolist()
-        if o[fc.OBSERVED]:  # the speed window took the sample: record it as HumanSpeedMonitor.update does
-            if stamp > mon._last_stamp:
-                mon._last_stamp = stamp
-                event = o[fc.EVENT]
-                if event == 1.0:
-                    mon.outliers += 1
-                elif event == 2.0:
-                    mon.restarts += 1
-            mon._speed, mon._noise = o[fc.SPEED], o[fc.NOISE]
-            # ... and PersonSpeed.observe.
-            solo.estimate, solo.v_used, solo.noise_margin = o[fc.ESTIMATE], o[fc.V], o[fc.NOISE_MARGIN]
-            solo.note, solo._peak, solo._peak_t = NOTES[int(o[fc.NOTE])], o[fc.PEAK], o[fc.PEAK_T]
+        if o[fc.OBSERVED]:
+            _record_speed(o, mon, solo, stamp)
         status = int(o[fc.STATUS])
         if status != ORDINARY:
             f.n_python[status] += 1
@@ -737,6 +756,9 @@ class Supervisor:
             return None
         # The cycle is ordinary: record what _update records.
         f.n_cycles += 1
+        new = int(o[fc.STATE_AFTER])
+        if new != f.state_code:  # (resuming to moving at the end of the blend)
+            self.state = state = _STATES[new]
         self._last_t = t
         if self._rest is not None:
             self._prev_q, self._prev_q_t = q, t
@@ -762,6 +784,63 @@ class Supervisor:
         return SupervisorOutput(Command(cq, cqd, cqdd, g), Diagnostics(
             t, state, p.t_s, r_sz, s_h, margin, dist, pair, False, f.flagged, 0.0, True, self.human_speed,
             f.fallback_kind, "", reason.cause, reason.detail))
+
+    def _fast_brake(self, t: float, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
+        """This reacting or stopping cycle in one compiled call (:func:`fast_cycle.braking_cycle`)
+        if it is ordinary, as :meth:`_fast_update` for a moving one (its time and input types
+        checked there); None, with nothing changed, when it is not."""
+        f = self._fast
+        state, stop = self.state, self.stop
+        if stop is not f.brake_stop or state is not f.brake_state:
+            if stop is None or not f.set_brake(stop, state, STATE_CODES[state]):
+                return None
+        if state is _REACTING:
+            law = self.law
+            if law is not f.law:  # (the law the robot follows until it brakes)
+                if type(law) is not NominalLaw and type(law) is not ResumeLaw:
+                    return None
+                f.set_law(law, state, STATE_CODES[state], law_start(law), None)
+        solo = self._solo
+        mon = solo._mon
+        m = a.shape[0]
+        if not (m == f._m and (mon is None or mon._buf_p is f._window[1])):
+            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
+                return None
+            f.arguments(m, mon)
+        cq, cqd, cqdd = np.empty(f.q3)
+        if mon is not None:
+            f.brake_entry(f.par, f.plan, f.brake, f.poly, t, q, qd if qd is not None else q, qd is not None, a, b, r,
+                          stamp, mon._last_stamp, mon._speed, mon._noise, solo._peak, solo._peak_t, *f.brake_middle,
+                          cq, cqd, cqdd)
+        else:
+            f.brake_entry(f.par, f.plan, f.brake, f.poly, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0,
+                          *f.brake_middle, cq, cqd, cqdd)
+        o = f.out.tolist()
+        if o[fc.OBSERVED]:
+            _record_speed(o, mon, solo, stamp)
+        status = int(o[fc.STATUS])
+        if status != ORDINARY:
+            f.n_python[status] += 1
+            if status != fc.ROBOT_STATE:
+                self._robot_ok = (q, qd)
+            return None
+        # The cycle is ordinary: do and record what _update does.
+        f.n_cycles += 1
+        f.n_brake_cycles += 1
+        new = int(o[fc.STATE_AFTER])
+        if new != STATE_CODES[state]:  # (reacting to stopping: braking begins)
+            self.state = _STATES[new]
+        self._last_t = t
+        if self._ahead is not None:  # (no fault: the caller checked)
+            self._prepare_rest()
+        if self._rest is not None:
+            self._prev_q, self._prev_q_t = q, t
+        self._crowd = None
+        self._take_speed(solo)
+        g = o[fc.G]
+        self._last_command_q = cq
+        self._last_command_gamma = g
+        return SupervisorOutput(Command(cq, cqd, cqdd, g), self._diagnostics(t, False))
 
     @property
     def _last(self) -> _Check | None:
@@ -889,7 +968,8 @@ class Supervisor:
                 self._enter_stopped()
             elif new != code:
                 self.state = _STATES[new]
-            if self.state is State.STOPPING and self._ahead is not None and not self.fault:
+            if (self.state is State.STOPPING or self.state is State.REACTING) and self._ahead is not None \
+                    and not self.fault:
                 self._prepare_rest()
 
         checked = False
