@@ -220,6 +220,14 @@ if njit is not None:
         out[NOISE_MARGIN] = noise_margin
         return v_used, noise_margin
 
+    @njit(cache=True, _nrt=False, inline="always")
+    def _tracking_ok(par, qc, cq):
+        """The tracking monitor (``TrackingMonitor.check``) on the measured ``qc`` and the command ``cq``."""
+        if par[P_TRACKING] != 0.0:
+            worst, _ = max_abs_diff(qc, cq)
+            return worst <= par[P_TRACKING_LIMIT]
+        return True
+
     @njit(cache=True, _nrt=False)
     def ordinary_cycle(par, plan, s_s, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak, peak_t,
                        v_used, noise_margin, buf_t, buf_p, sums, xref, st, w_table, waypoints, delta, chain, points,
@@ -283,12 +291,7 @@ if njit is not None:
             return
         # Supervisor._command and the tracking monitor.
         _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
-        if par[P_TRACKING] != 0.0:
-            worst, _ = max_abs_diff(qc, cq)
-            if not worst <= par[P_TRACKING_LIMIT]:
-                out[STATUS] = TRACKING
-                return
-        out[STATUS] = ORDINARY
+        out[STATUS] = ORDINARY if _tracking_ok(par, qc, cq) else TRACKING
 
     @njit(cache=True, _nrt=False)
     def braking_cycle(par, plan, brake, poly, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak,
@@ -341,12 +344,7 @@ if njit is not None:
             horner_into(poly, tau, cq, cqd, cqdd)
             g = math.nan
         out[G] = g
-        if par[P_TRACKING] != 0.0:
-            worst, _ = max_abs_diff(qc, cq)
-            if not worst <= par[P_TRACKING_LIMIT]:
-                out[STATUS] = TRACKING
-                return
-        out[STATUS] = ORDINARY
+        out[STATUS] = ORDINARY if _tracking_ok(par, qc, cq) else TRACKING
 
 
 __all__ = ["SUPPORTED", "WHY", "braking_cycle", "ordinary_cycle", "refusal"]

@@ -740,14 +740,8 @@ class Supervisor:
         else:
             entry_point(f.par, f.plan, f.s_s, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used,
                         solo.noise_margin, *middle, cq, cqd, cqdd, r_sz, s_r)
-        o = f.out.tolist()
-        if o[fc.OBSERVED]:
-            _record_speed(o, mon, solo, stamp)
-        status = int(o[fc.STATUS])
+        o, status = self._call_result(mon, solo, stamp, q, qd)
         if status != ORDINARY:
-            f.n_python[status] += 1
-            if status != fc.ROBOT_STATE:  # (the robot's state is checked first, then the person's)
-                self._robot_ok = (q, qd)
             if status == fc.DANGER or status == fc.TRACKING:
                 # The call made the whole check: the Python cycle that decides takes it
                 # (_scheduled_check, for these same inputs) instead of making it again.
@@ -815,14 +809,8 @@ class Supervisor:
         else:
             f.brake_entry(f.par, f.plan, f.brake, f.poly, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0,
                           *f.brake_middle, cq, cqd, cqdd)
-        o = f.out.tolist()
-        if o[fc.OBSERVED]:
-            _record_speed(o, mon, solo, stamp)
-        status = int(o[fc.STATUS])
+        o, status = self._call_result(mon, solo, stamp, q, qd)
         if status != ORDINARY:
-            f.n_python[status] += 1
-            if status != fc.ROBOT_STATE:
-                self._robot_ok = (q, qd)
             return None
         # The cycle is ordinary: do and record what _update does.
         f.n_cycles += 1
@@ -841,6 +829,21 @@ class Supervisor:
         self._last_command_q = cq
         self._last_command_gamma = g
         return SupervisorOutput(Command(cq, cqd, cqdd, g), self._diagnostics(t, False))
+
+    def _call_result(self, mon, solo: PersonSpeed, stamp: float, q, qd) -> tuple[list, int]:
+        """What the compiled call wrote (``out`` as a list) and its status, with the speed window's
+        step recorded; a call that goes to Python is counted, and the robot state it checked is
+        kept for the Python cycle (it checks the robot's state first, then the person's)."""
+        f = self._fast
+        o = f.out.tolist()
+        if o[fc.OBSERVED]:
+            _record_speed(o, mon, solo, stamp)
+        status = int(o[fc.STATUS])
+        if status != ORDINARY:
+            f.n_python[status] += 1
+            if status != fc.ROBOT_STATE:
+                self._robot_ok = (q, qd)
+        return o, status
 
     @property
     def _last(self) -> _Check | None:
