@@ -208,8 +208,10 @@ def test_the_fast_path_gives_the_python_cycles_results_through_stops_and_resumes
         moving = sum(s in (State.MOVING, State.RESUMING) for s in states)
         assert f.n_cycles > 0.9 * moving  # most cycles of the motion ran compiled ...
         braking = sum(s in (State.REACTING, State.STOPPING) for s in states)
-        # ... and of the stops (but the cycle that commits and the one that starts braking)
+        # ... and of the stops (but the cycle that commits and the one that starts braking) ...
         assert f.n_brake_cycles > 0.75 * braking
+        at_rest = sum(s is State.STOPPED for s in states)
+        assert f.n_rest_cycles > 0.75 * at_rest  # ... and at rest (but the cycles that come to rest or resume)
         stops, resumes = _stops_and_resumes(states)
         assert stops > 0 and resumes > 0  # ... through stops and resumes, which went to Python
         assert f.n_python[fc.DANGER] > 0

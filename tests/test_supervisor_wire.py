@@ -20,6 +20,7 @@ from safestop.supervisor.wire import (
     ResultDecoder,
     ResultEncoder,
     decode_message,
+    encode_cancel,
     encode_jobs,
     shared_table,
 )
@@ -128,6 +129,11 @@ def test_jobs_cross_as_numbers_and_a_law_with_them(jobs, law):
     assert back == msg
 
 
-def test_a_cancellation_and_the_end_cross_as_themselves():
-    assert decode_message(pickle.dumps(5)) == 5
+@given(generation=st.integers(0, 2**63 - 1))
+def test_a_cancellation_crosses_as_its_generation(generation):
+    back = decode_message(encode_cancel(generation))
+    assert back == generation and type(back) is int
+
+
+def test_the_end_crosses_as_none():
     assert decode_message(pickle.dumps(None)) is None

@@ -14,9 +14,16 @@ window's :func:`~safestop.supervisor.monitors._step`, the path table's swept dis
 chain's point kinematics, :func:`~safestop.geometry.distance_kernel.closest_pair`'s kernel, the
 path reference), so its numbers are the Python cycle's, bit for bit.
 
+The cycles that follow a decision are compiled alike: :func:`braking_cycle` while the robot
+reacts or brakes (no check: it is committed to its stop), :func:`rest_cycle` while it waits at
+rest for the way to clear (the check of the resume law that would start now). The three share
+the input checks, the speed window's step, the check and the tracking monitor
+(``_inputs``, ``_observe``, ``_separation``, ``_tracking_ok``).
+
 The call decides whether the cycle is ordinary. When it is not (bad or stale data, a person
-too fast, the end of the path, the end of the resume blend, danger, a tracking fault), it says
-why (:data:`WHY`) and the supervisor runs the cycle in Python from an unchanged state. The
+too fast, the end of the path, danger, a tracking fault, a robot moving at rest, the cycle that
+comes to rest), it says why (:data:`WHY`) and the supervisor runs the cycle in Python from an
+unchanged state. The
 call changes nothing but its work arrays, with one exception that the Python cycle would make
 alike: when the person's data are good it steps their speed window, exactly as
 ``HumanSpeedMonitor.update`` would, and the supervisor records the step; the Python cycle that
@@ -36,15 +43,17 @@ import math
 import numpy as np
 
 from safestop.numba_support import optional_njit
+from safestop.supervisor.cycle import STOPPED as STOPPED_STATE
 from safestop.supervisor.support_rules import Rule, any_value, field_refusal, one_of, only
 
 njit = optional_njit()
 
 #: What :func:`ordinary_cycle` found (``out[STATUS]``): the cycle is ordinary, or why the
 #: Python cycle must run it.
-ORDINARY, ROBOT_STATE, HUMAN_DATA, END_OF_PATH, TOO_FAST, DANGER, TRACKING, AT_REST = range(8)
+ORDINARY, ROBOT_STATE, HUMAN_DATA, END_OF_PATH, TOO_FAST, DANGER, TRACKING, AT_REST, REST_FAULT = range(9)
 WHY = ("ordinary", "measured robot state not finite", "human data not finite, negative, stale or from the future",
-       "end of the path", "person too fast", "danger", "tracking error", "the stop comes to rest")
+       "end of the path", "person too fast", "danger", "tracking error", "the stop comes to rest",
+       "the robot moves while at rest")
 
 # The constants (``par``): set at set-up.
 (P_EPS, P_MAX_AGE, P_XI, P_V_H, P_V_MAX, P_GATE, P_MAX_OUT, P_WINDOW, P_MIN_SAMPLES, P_MIN_SPAN, P_NOISE_FACTOR,
@@ -55,6 +64,7 @@ N_PAR = 17
 N_PLAN = 10
 #: The law codes of ``plan[L_KIND]``.
 LAW_NOMINAL, LAW_RESUME = 0, 1
+
 # The stop being executed (``brake``), for :func:`braking_cycle`: the state's code, when it starts
 # braking and comes to rest, the stop's kind and shift, and its cubic law on the path (or, for
 # the quintic stop, t_start and t_s).
@@ -62,6 +72,10 @@ LAW_NOMINAL, LAW_RESUME = 0, 1
 N_BRAKE = 11
 #: The stop codes of ``brake[B_KIND]``.
 STOP_CUBIC, STOP_QUINTIC = 0, 1
+# The rest monitor (``rest``), for :func:`rest_cycle`: whether it is on, its limit, and the time
+# of the last measured configuration (whether there is one).
+(R_ON, R_LIMIT, R_PREV_T, R_HAS_PREV) = range(4)
+N_REST = 4
 # What the call found (``out``).
 (STATUS, G, GD, GDD, MARGIN, K, J, DIST, S_H, AGE, V, NOISE_MARGIN, ESTIMATE, NOTE, EVENT, OBSERVED, SPEED, NOISE,
  PEAK, PEAK_T, STATE_AFTER) = range(21)
@@ -221,6 +235,62 @@ if njit is not None:
         return v_used, noise_margin
 
     @njit(cache=True, _nrt=False, inline="always")
+    def _speed(par, stamp, last_stamp, speed, noise, peak, peak_t, v_used, noise_margin, buf_t, buf_p, sums, xref, st,
+               hac, hbc, out):
+        """:func:`_observe` when the speed window is on (``par[P_MONITOR]``): whether the person is
+        within the monitored maximum, and the speed and noise margin S_h uses (``v_used`` and
+        ``noise_margin`` as given when the window is off)."""
+        if par[P_MONITOR] == 0.0:
+            return True, v_used, noise_margin
+        v_used, noise_margin = _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums, xref,
+                                        st, hac, hbc, out)
+        return not out[ESTIMATE] > par[P_V_MAX], v_used, noise_margin
+
+    @njit(cache=True, _nrt=False, inline="always")
+    def _law_state(plan, t):
+        """(gamma, gamma_dot, gamma_ddot) at ``t`` of the law that ``plan`` holds."""
+        if plan[L_KIND] == LAW_NOMINAL:
+            return nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
+        return resume_state(plan[L_T0], plan[L_G0], plan[L_RATE], plan[L_BLEND], t)
+
+    @njit(cache=True, _nrt=False, inline="always")
+    def _separation(par, plan, s_s, t, g, stamp, v_used, noise_margin, w_table, chain, points, ssl_index, r_v, qc,
+                    hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, r_sz, s_r):
+        """Supervisor._scheduled_check at the path parameter ``g``: the zone of the planned stop
+        (``plan``'s ``E_*``, ``s_s``: S_r and r_SZ into ``s_r`` and ``r_sz``) and the SSM test of the
+        measured ``qc`` against the person's SSLs; returns the margin, with the check's figures in
+        ``out``."""
+        _swept_into(w_table, par[P_H], g, plan[E_GAMMA], s_r)
+        for i in range(r_sz.shape[0]):
+            r_sz[i] = zone_radius(r_v[i], s_r[i], s_s[i], par[P_XI])
+        age = data_age(t, stamp)
+        s_h = human_separation(v_used, plan[E_BRAKE_AT] - t, plan[E_TS], age, noise_margin, int(par[P_SPEED_MODEL]))
+        for j in range(hrc.shape[0]):
+            off_b[j] = hrc[j] + s_h
+        nq = qc.shape[0]
+        point_kinematics_batch_into(chain, points, qc.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY,
+                                    dkin)
+        margin, k, j, dist = _closest(pos[0], ssl_index, hac, hbc, r_sz, off_b, _PAR2, _FLOOR)
+        out[MARGIN], out[K], out[J], out[DIST], out[S_H], out[AGE] = margin, k, j, dist, s_h, age
+        out[V], out[NOISE_MARGIN] = v_used, noise_margin
+        return margin
+
+    # (Not marked for Numba's inlining: its inline pass fails on a call to it from the cycles'
+    # functions, "Calling a closure with *args is unsupported"; LLVM may still inline it.)
+    @njit(cache=True, _nrt=False)
+    def _speed_and_check(par, plan, s_s, t, g, stamp, last_stamp, speed, noise, peak, peak_t, v_used, noise_margin,
+                         buf_t, buf_p, sums, xref, st, w_table, chain, points, ssl_index, r_v, qc, hac, hbc, hrc, pos,
+                         vel, zero, dkin, off_b, out, r_sz, s_r):
+        """:func:`_speed`, then, if the person is within the monitored maximum, :func:`_separation`
+        with the speed it chose: (within, margin)."""
+        ok, v_used, noise_margin = _speed(par, stamp, last_stamp, speed, noise, peak, peak_t, v_used, noise_margin,
+                                          buf_t, buf_p, sums, xref, st, hac, hbc, out)
+        if not ok:
+            return False, math.nan
+        return True, _separation(par, plan, s_s, t, g, stamp, v_used, noise_margin, w_table, chain, points,
+                                 ssl_index, r_v, qc, hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, r_sz, s_r)
+
+    @njit(cache=True, _nrt=False, inline="always")
     def _tracking_ok(par, qc, cq):
         """The tracking monitor (``TrackingMonitor.check``) on the measured ``qc`` and the command ``cq``."""
         if par[P_TRACKING] != 0.0:
@@ -258,34 +328,17 @@ if njit is not None:
         # Supervisor._update: the transition at the top of a resuming cycle (to moving at the end of
         # the blend: the state alone changes), the end of the path.
         out[STATE_AFTER] = top_of_cycle(int(plan[L_STATE]), t, math.inf, math.inf, plan[L_RESUME_END], eps)
-        if plan[L_KIND] == LAW_NOMINAL:
-            g, gd, gdd = nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
-        else:
-            g, gd, gdd = resume_state(plan[L_T0], plan[L_G0], plan[L_RATE], plan[L_BLEND], t)
+        g, gd, gdd = _law_state(plan, t)
         out[G], out[GD], out[GDD] = g, gd, gdd
         if path_done(g) or not g == g:  # (NaN: the Python cycle decides)
             out[STATUS] = END_OF_PATH
             return
-        if par[P_MONITOR] != 0.0:
-            v_used, noise_margin = _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums,
-                                            xref, st, hac, hbc, out)
-            if out[ESTIMATE] > par[P_V_MAX]:
-                out[STATUS] = TOO_FAST
-                return
-        # Supervisor._scheduled_check: the zone of the planned stop and the SSM test.
-        _swept_into(w_table, par[P_H], g, plan[E_GAMMA], s_r)
-        for i in range(r_sz.shape[0]):
-            r_sz[i] = zone_radius(r_v[i], s_r[i], s_s[i], par[P_XI])
-        age = data_age(t, stamp)
-        s_h = human_separation(v_used, plan[E_BRAKE_AT] - t, plan[E_TS], age, noise_margin, int(par[P_SPEED_MODEL]))
-        for j in range(hrc.shape[0]):
-            off_b[j] = hrc[j] + s_h
-        nq = qc.shape[0]
-        point_kinematics_batch_into(chain, points, qc.reshape(1, nq), zero.reshape(1, nq), pos, vel, SINCOS_LIBRARY,
-                                    dkin)
-        margin, k, j, dist = _closest(pos[0], ssl_index, hac, hbc, r_sz, off_b, _PAR2, _FLOOR)
-        out[MARGIN], out[K], out[J], out[DIST], out[S_H], out[AGE] = margin, k, j, dist, s_h, age
-        out[V], out[NOISE_MARGIN] = v_used, noise_margin
+        ok, margin = _speed_and_check(par, plan, s_s, t, g, stamp, last_stamp, speed, noise, peak, peak_t, v_used,
+                                      noise_margin, buf_t, buf_p, sums, xref, st, w_table, chain, points, ssl_index,
+                                      r_v, qc, hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, r_sz, s_r)
+        if not ok:
+            out[STATUS] = TOO_FAST
+            return
         if is_danger(margin) or not margin == margin:
             out[STATUS] = DANGER
             return
@@ -322,18 +375,14 @@ if njit is not None:
             out[STATUS] = AT_REST
             return
         out[STATE_AFTER] = state
-        if par[P_MONITOR] != 0.0:
-            _observe(par, stamp, last_stamp, speed, noise, peak, peak_t, buf_t, buf_p, sums, xref, st, hac, hbc, out)
-            if out[ESTIMATE] > par[P_V_MAX]:
-                out[STATUS] = TOO_FAST
-                return
+        if not _speed(par, stamp, last_stamp, speed, noise, peak, peak_t, 0.0, 0.0, buf_t, buf_p, sums, xref, st, hac,
+                      hbc, out)[0]:
+            out[STATUS] = TOO_FAST
+            return
         # Supervisor._command.
         kind = brake[B_KIND]
         if state == REACTING_CODE:
-            if plan[L_KIND] == LAW_NOMINAL:
-                g, gd, gdd = nominal_state(plan[L_T0], plan[L_G0], plan[L_RATE], t)
-            else:
-                g, gd, gdd = resume_state(plan[L_T0], plan[L_G0], plan[L_RATE], plan[L_BLEND], t)
+            g, gd, gdd = _law_state(plan, t)
             _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
         elif kind == STOP_CUBIC:
             g, gd, gdd = cubic_state(brake[B_T0], brake[B_G0], brake[B_GD0], brake[B_GDD0], brake[B_TS], brake[B_K],
@@ -347,7 +396,69 @@ if njit is not None:
         out[STATUS] = ORDINARY if _tracking_ok(par, qc, cq) else TRACKING
 
 
-__all__ = ["SUPPORTED", "WHY", "braking_cycle", "ordinary_cycle", "refusal"]
+    @njit(cache=True, _nrt=False, inline="always")
+    def _still(rest, prev_q, qc, qdc, has_qd, t):
+        """The rest monitor (``Supervisor._joint_speed`` and ``RestMonitor.check``): whether the
+        joint speed (measured, else the difference of successive measured q) is within the
+        limit. A speed that cannot be formed (no earlier q, the time not after it) passes; a
+        difference too large to divide, as the Python cycle finds it, does not."""
+        worst = 0.0
+        if has_qd:
+            for i in range(qdc.shape[0]):
+                d = abs(qdc[i] - 0.0)  # (RestMonitor.check: max_abs_diff(qd, 0); qd is finite)
+                if not d <= worst:
+                    worst = d
+            return worst <= rest[R_LIMIT]
+        t_prev = rest[R_PREV_T]
+        if rest[R_HAS_PREV] == 0.0 or not t > t_prev:
+            return True
+        dt = t - t_prev
+        big = 0.0
+        for i in range(qc.shape[0]):
+            big = max(big, abs(qc[i] - prev_q[i]))
+        if not big < 1e300 * min(dt, 1.0):
+            return False
+        for i in range(qc.shape[0]):
+            d = abs((qc[i] - prev_q[i]) / dt - 0.0)  # (RestMonitor.check: |qd - 0|)
+            if not d <= worst:
+                worst = d
+        return worst <= rest[R_LIMIT]
+
+    @njit(cache=True, _nrt=False)
+    def rest_cycle(par, plan, s_s, rest, rest_q, prev_q, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed,
+                   noise, peak, peak_t, v_used, noise_margin, buf_t, buf_p, sums, xref, st, w_table, waypoints, delta,
+                   chain, points, ssl_index, r_v, qc, qdc, hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, cq, cqd,
+                   cqdd, r_sz, s_r):
+        """The supervisor's cycle at ``t`` at rest (``stopped``, nothing latched), if it is ordinary:
+        the input checks, the rest monitor (``rest``, the last measured configuration ``prev_q``),
+        the person's speed window, the check of the resume law that would start at t (``plan``: the
+        law, and the stop of its first braking instant) as in :func:`ordinary_cycle`, and the
+        command that holds the rest configuration ``rest_q``, with the tracking monitor. Danger is
+        not a decision at rest: the margin is in ``out[MARGIN]``, and the supervisor decides
+        whether the way is clear (and resumes after the dwell, in Python)."""
+        status = _inputs(par, t, q, qd, has_qd, ha, hb, hr, stamp, qc, qdc, hac, hbc, hrc, out)
+        if status != ORDINARY:
+            out[STATUS] = status
+            return
+        if rest[R_ON] != 0.0 and not _still(rest, prev_q, qc, qdc, has_qd, t):
+            out[STATUS] = REST_FAULT
+            return
+        g, gd, gdd = _law_state(plan, t)  # (the resume law's start: the rest point)
+        out[G], out[GD], out[GDD] = g, gd, gdd
+        if not _speed_and_check(par, plan, s_s, t, g, stamp, last_stamp, speed, noise, peak, peak_t, v_used,
+                                noise_margin, buf_t, buf_p, sums, xref, st, w_table, chain, points, ssl_index, r_v, qc,
+                                hac, hbc, hrc, pos, vel, zero, dkin, off_b, out, r_sz, s_r)[0]:
+            out[STATUS] = TOO_FAST
+            return
+        # Supervisor._command at rest, and the tracking monitor.
+        for i in range(cq.shape[0]):
+            cq[i] = rest_q[i]
+            cqd[i] = 0.0
+            cqdd[i] = 0.0
+        out[STATUS] = ORDINARY if _tracking_ok(par, qc, cq) else TRACKING
+
+
+__all__ = ["SUPPORTED", "WHY", "braking_cycle", "ordinary_cycle", "refusal", "rest_cycle"]
 
 
 class FastCycle:
@@ -421,17 +532,23 @@ class FastCycle:
         self._no_poly = np.zeros((6, nq))
         self.poly = self._no_poly
         self.brake_stop = self.brake_state = None
+        #: The rest monitor for :func:`rest_cycle` (``R_*``: the time of the last q written per cycle).
+        self.rest = np.zeros(N_REST)
+        if sup._rest is not None:
+            self.rest[R_ON], self.rest[R_LIMIT] = 1.0, sup._rest.limit
+        #: The resume schedule whose first stops are all planned (the rest cycle's precondition).
+        self.rest_schedule = None
         self._path = sup.path
         self._m = -1
         self._window = None
-        self._entry_point = self._brake_entry = None
+        self._entry_point = self._brake_entry = self.rest_entry = None
         # The entry point, compiled (or loaded from the kernel cache) at set-up, not in a cycle:
         # its types do not depend on the number of SSLs or on the window's arrays.
         self.arguments(1, None)
         self._m = -1
-        #: Cycles run compiled (of them, reacting or stopping: ``n_brake_cycles``), and the cycles
-        #: that went to Python after a call, by :data:`WHY`.
-        self.n_cycles = self.n_brake_cycles = 0
+        #: Cycles run compiled (of them, reacting or stopping: ``n_brake_cycles``; at rest:
+        #: ``n_rest_cycles``), and the cycles that went to Python after a call, by :data:`WHY`.
+        self.n_cycles = self.n_brake_cycles = self.n_rest_cycles = 0
         self.n_python = [0] * len(WHY)
         #: Checks of calls that went to Python (danger, tracking) that the Python cycle took as made.
         self.n_checks_taken = 0
@@ -509,6 +626,7 @@ class FastCycle:
             self.brake_middle = (*window, self.tables[1], self.tables[2], *self._robot_work, *hum, self.out)
             self._entry_point = self._entry_point or self._compile()
             self.brake_entry = self._brake_entry = self._brake_entry or self._compile_brake()
+            self.rest_entry = self.rest_entry or self._compile_rest()
         return self._middle, self._entry_point
 
     def _compile(self):
@@ -526,6 +644,28 @@ class FastCycle:
         if sig not in ordinary_cycle.overloads:
             ordinary_cycle.compile(sig)
         return ordinary_cycle.get_overload(sig)
+
+    def set_rest(self, law0, state, schedule, entry) -> None:
+        """The check at rest for :func:`rest_cycle`: the resume law from the rest point (started
+        at 0, ``law0``; each cycle starts it at t, ``plan[L_T0]``), its schedule and the entry of
+        its first braking instant (each cycle writes its braking instant, ``plan[E_BRAKE_AT]``)."""
+        self.set_law(law0, state, STOPPED_STATE, 0.0, schedule)
+        self.set_entry(entry)
+
+    def _compile_rest(self):
+        """The entry point of :func:`rest_cycle`, as :meth:`_compile`."""
+        import numba
+        from numba import types
+
+        f8 = types.float64
+        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
+        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.s_s), numba.typeof(self.rest),
+                any1, any1, f8, any1, any1, types.boolean, any2, any2, any1, *(f8,) * 8)
+        tail = (numba.typeof(np.empty(self.nq)),) * 3 + (numba.typeof(np.empty(self.n_ssl)),) * 2
+        sig = (*head, *(numba.typeof(x) for x in self._middle), *tail)
+        if sig not in rest_cycle.overloads:
+            rest_cycle.compile(sig)
+        return rest_cycle.get_overload(sig)
 
     def _compile_brake(self):
         """The entry point of :func:`braking_cycle`, as :meth:`_compile`."""

@@ -70,7 +70,12 @@ _human_separation = plain(human_separation)
 _path_done, _data_age, _above_v_h = plain(cycle.path_done), plain(cycle.data_age), plain(cycle.above_v_h)
 _F64 = np.dtype(np.float64)
 _MOVING, _RESUMING, _NO_CAUSE = State.MOVING, State.RESUMING, StopCause.NONE
-_REACTING, _STOPPING = State.REACTING, State.STOPPING
+_REACTING, _STOPPING, _STOPPED = State.REACTING, State.STOPPING, State.STOPPED
+#: Below this margin [m] an ordinary cycle makes its planned stop ready for a decision (a stop
+#: from the planning process is unpickled when first read: 40-80 us in the cycle that decides).
+#: The margin shrinks by a few millimetres per cycle at the people's speeds, so a decision is
+#: tens of cycles away; above it most planned stops are never read.
+PREPARE_MARGIN = 0.1
 
 
 def _record_speed(o: list, mon: HumanSpeedMonitor, solo: PersonSpeed, stamp: float) -> None:
@@ -368,6 +373,7 @@ class Supervisor:
         self._last_fast: tuple | None = None  # the fields of a check a compiled cycle recorded
         self._fast_check: tuple | None = None  # the check of a compiled call that found this cycle not ordinary
         self._robot_ok: tuple | None = None  # (q, qd) that call found good
+        self._human_ok = self._speed_ok = None  # the observation whose data (and speed step) it found good
         self._last_c: _Check | None = None
         self._rest_q: np.ndarray | None = None
         self._rest_gamma = gamma0
@@ -636,7 +642,7 @@ class Supervisor:
         :class:`StopReason` whose cause is fail-safe. This cycle then starts a fail-safe stop
         with it, as for bad data given here.
         """
-        self._refilled = self._fast_check = self._robot_ok = None
+        self._refilled = self._fast_check = self._robot_ok = self._human_ok = self._speed_ok = None
         if self._fast is not None and fault is None:
             try:
                 out = self._fast_update(t, human, q_measured, qd_measured)
@@ -675,8 +681,8 @@ class Supervisor:
         state = self.state
         if self._stop_request.cause is not _NO_CAUSE or self.fault.cause is not _NO_CAUSE:
             return None
-        braking = state is not _MOVING and state is not _RESUMING
-        if braking and state is not _REACTING and state is not _STOPPING:
+        braking = state is not _MOVING and state is not _RESUMING  # (or at rest)
+        if braking and state is not _REACTING and state is not _STOPPING and state is not _STOPPED:
             return None
         f = self._fast
         # The time check of _checked_time: only a call that advances within the watchdog's limit.
@@ -703,7 +709,9 @@ class Supervisor:
                 return None
             stamp = float(stamp)
         if braking:
-            return self._fast_brake(t, q, qd, a, b, r, stamp)
+            if state is _STOPPED:
+                return self._fast_rest(t, human, q, qd, a, b, r, stamp)
+            return self._fast_brake(t, human, q, qd, a, b, r, stamp)
         # _ahead_check: the law's schedule, as the Python cycle would take it.
         law, ahead = self.law, self._ahead
         sch = ahead.schedule
@@ -740,7 +748,7 @@ class Supervisor:
         else:
             entry_point(f.par, f.plan, f.s_s, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used,
                         solo.noise_margin, *middle, cq, cqd, cqdd, r_sz, s_r)
-        o, status = self._call_result(mon, solo, stamp, q, qd)
+        o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
             if status == fc.DANGER or status == fc.TRACKING:
                 # The call made the whole check: the Python cycle that decides takes it
@@ -758,28 +766,9 @@ class Supervisor:
             self._prev_q, self._prev_q_t = q, t
         self._crowd = None
         self._take_speed(solo)
-        p = e.plan
-        v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
-        if _above_v_h(v, f.v_h):
-            self.n_speed_checks += 1
-        self._n_checks += 1
-        self._n_flagged_ahead += p.flagged
-        self._keep_braking = p.keep_braking
-        pair = (int(o[fc.K]), int(o[fc.J]))
-        # The check as _Check's fields, built only if a Python cycle reads it (:attr:`_last`).
-        self._last_c = None
-        self._last_fast = (e, f.start, p.t_s, r_sz, s_h, margin, dist, pair, False, p.flagged, 0.0, law, NO_REASON,
-                           None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
-                           p.verified, p.verify_added, e.kept_braking)
-        g = o[fc.G]
-        self._last_command_q = cq
-        self._last_command_gamma = g
-        reason = self.reason
-        return SupervisorOutput(Command(cq, cqd, cqdd, g), Diagnostics(
-            t, state, p.t_s, r_sz, s_h, margin, dist, pair, False, f.flagged, 0.0, True, self.human_speed,
-            f.fallback_kind, "", reason.cause, reason.detail))
+        return self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False)
 
-    def _fast_brake(self, t: float, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
+    def _fast_brake(self, t: float, human, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
         """This reacting or stopping cycle in one compiled call (:func:`fast_cycle.braking_cycle`)
         if it is ordinary, as :meth:`_fast_update` for a moving one (its time and input types
         checked there); None, with nothing changed, when it is not."""
@@ -809,7 +798,7 @@ class Supervisor:
         else:
             f.brake_entry(f.par, f.plan, f.brake, f.poly, t, q, q, False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0,
                           *f.brake_middle, cq, cqd, cqdd)
-        o, status = self._call_result(mon, solo, stamp, q, qd)
+        o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
             return None
         # The cycle is ordinary: do and record what _update does.
@@ -830,10 +819,112 @@ class Supervisor:
         self._last_command_gamma = g
         return SupervisorOutput(Command(cq, cqd, cqdd, g), self._diagnostics(t, False))
 
-    def _call_result(self, mon, solo: PersonSpeed, stamp: float, q, qd) -> tuple[list, int]:
+    def _fast_rest(self, t: float, human, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
+        """This cycle at rest in one compiled call (:func:`fast_cycle.rest_cycle`) if it is
+        ordinary, as :meth:`_fast_update` for a moving one: its check of the resume law that
+        would start at t (``_ahead_check`` at rest, with the first stop of the rest point's
+        schedule), and the resume dwell's bookkeeping; the cycle that resumes, and any other,
+        runs in Python (None, with nothing changed)."""
+        f, ahead = self._fast, self._ahead
+        gamma = self._rest_gamma
+        law0 = self._resume_at_zero
+        if ahead is None or _path_done(gamma) or law0 is None or law0.gamma0 != gamma:
+            return None
+        sch = ahead.schedule
+        if sch is not f.rest_schedule:  # (once its first stops are planned, they stay)
+            if sch is None or sch.law != law0 or not sch.ready_through(ahead.ahead):
+                return None
+            f.rest_schedule = sch
+        ahead.refill(0)  # (the check at rest uses the stop of the schedule's first braking instant)
+        self._refilled = (t, 0)
+        e = sch.entries.get(0)
+        if e is None or e.plan is None or e.plan.fault:
+            return None
+        if e is not f.entry or f.state is not _STOPPED or f.schedule is not sch:
+            f.set_rest(law0, _STOPPED, sch, e)
+        start = law0.t_start + t  # (the resume law shifted to t, as _resume_law places it)
+        pl = f.plan
+        pl[fc.L_T0] = start
+        pl[fc.E_BRAKE_AT] = start + e.brake_time
+        solo = self._solo
+        mon = solo._mon
+        m = a.shape[0]
+        if m == f._m and (mon is None or mon._buf_p is f._window[1]):
+            middle = f._middle
+        else:
+            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
+                return None
+            middle, _ = f.arguments(m, mon)
+        prev = self._prev_q
+        f.rest[fc.R_HAS_PREV], f.rest[fc.R_PREV_T] = (1.0, self._prev_q_t) if prev is not None else (0.0, 0.0)
+        c3, z2 = np.empty(f.q3), np.empty(f.ssl2)
+        cq, cqd, cqdd, r_sz, s_r = c3[0], c3[1], c3[2], z2[0], z2[1]
+        if mon is not None:
+            f.rest_entry(f.par, pl, f.s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q,
+                         qd if qd is not None else q, qd is not None, a, b, r, stamp, mon._last_stamp, mon._speed,
+                         mon._noise, solo._peak, solo._peak_t, 0.0, 0.0, *middle, cq, cqd, cqdd, r_sz, s_r)
+        else:
+            f.rest_entry(f.par, pl, f.s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q, q, False, a,
+                         b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used, solo.noise_margin, *middle, cq, cqd,
+                         cqdd, r_sz, s_r)
+        o, status = self._call_result(human, mon, solo, stamp, q, qd)
+        if status != ORDINARY:
+            return None
+        margin = o[fc.MARGIN]
+        danger = _is_danger(margin)
+        clear = _resume_clear(danger, margin, self.settings.resume_hysteresis)
+        since = self._clear_since
+        if clear:
+            if not since <= t:  # (NaN: the first passed check)
+                since = t
+            if t - since >= self.settings.resume_dwell - self._eps:
+                return None  # the way has been clear for the dwell: the Python cycle resumes
+        # The cycle is ordinary: record what _update and _scheduled_check record.
+        f.n_cycles += 1
+        f.n_rest_cycles += 1
+        self._last_t = t
+        if self._rest is not None:
+            self._prev_q, self._prev_q_t = q, t
+        self._crowd = None
+        self._take_speed(solo)
+        self._clear_since = since if clear else math.nan
+        # (The check's law is the resume law that would start at t, a new one every cycle in
+        # Python; none is made here: no later check refers to it.)
+        return self._checked_output(t, _STOPPED, o, e, start, None, Command(cq, cqd, cqdd, gamma), r_sz, s_r, danger)
+
+    def _checked_output(self, t: float, state: State, o: list, e: ScheduledStop, start: float, law, cmd: Command,
+                        r_sz, s_r, danger: bool) -> SupervisorOutput:
+        """The output of a compiled cycle that checked (``o``) the planned stop ``e`` of ``law``
+        (started at ``start``), recorded as :meth:`_scheduled_check` and :meth:`_update` record
+        theirs: the counters, the check as :class:`_Check`'s fields (built only if a Python cycle
+        reads it, :attr:`_last`) and the command. Below :data:`PREPARE_MARGIN` the stop a
+        decision would take is unpickled now, before a cycle decides."""
+        p = e.plan
+        v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
+        if _above_v_h(v, self._fast.v_h):
+            self.n_speed_checks += 1
+        self._n_checks += 1
+        self._n_flagged_ahead += p.flagged
+        self._keep_braking = p.keep_braking
+        pair = (int(o[fc.K]), int(o[fc.J]))
+        self._last_c = None
+        self._last_fast = (e, start, p.t_s, r_sz, s_h, margin, dist, pair, danger, p.flagged, 0.0, law, NO_REASON,
+                           None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
+                           p.verified, p.verify_added, e.kept_braking)
+        if margin < PREPARE_MARGIN:
+            p.stop  # noqa: B018 - the stop a decision would take, read (unpickled) before it does
+        self._last_command_q = cmd.q
+        self._last_command_gamma = cmd.gamma
+        reason, f = self.reason, self._fast
+        return SupervisorOutput(cmd, Diagnostics(t, state, p.t_s, r_sz, s_h, margin, dist, pair, danger, f.flagged,
+                                                 0.0, True, self.human_speed, f.fallback_kind, "", reason.cause,
+                                                 reason.detail))
+
+    def _call_result(self, human, mon, solo: PersonSpeed, stamp: float, q, qd) -> tuple[list, int]:
         """What the compiled call wrote (``out`` as a list) and its status, with the speed window's
-        step recorded; a call that goes to Python is counted, and the robot state it checked is
-        kept for the Python cycle (it checks the robot's state first, then the person's)."""
+        step recorded; a call that goes to Python is counted, and what it found good is kept for
+        the Python cycle: the robot's state (checked first), the person's data (checked next) and
+        the speed window's step when the person was not too fast."""
         f = self._fast
         o = f.out.tolist()
         if o[fc.OBSERVED]:
@@ -843,6 +934,10 @@ class Supervisor:
             f.n_python[status] += 1
             if status != fc.ROBOT_STATE:
                 self._robot_ok = (q, qd)
+                if status != fc.HUMAN_DATA:
+                    self._human_ok = human
+                    if o[fc.OBSERVED] and status != fc.TOO_FAST:
+                        self._speed_ok = human
         return o, status
 
     @property
@@ -977,17 +1072,21 @@ class Supervisor:
 
         checked = False
         if self._rest is not None and q_measured is not None:
-            # Before any decision: an arm that moves while it should be at rest must not resume.
-            qd = self._joint_speed(t, q_measured, qd_measured)
-            if qd is not None and self.state in (State.STOPPED, State.DONE):
-                why = self._rest.check(qd)
-                if why:
-                    self.n_rest_faults += not self.fault
-                    self._latch(why)
+            if self.state is State.STOPPED or self.state is State.DONE:
+                # Before any decision: an arm that moves while it should be at rest must not resume.
+                qd = self._joint_speed(t, q_measured, qd_measured)
+                if qd is not None:
+                    why = self._rest.check(qd)
+                    if why:
+                        self.n_rest_faults += not self.fault
+                        self._latch(why)
+            else:  # (the joint speed is checked at rest only: its history alone)
+                self._prev_q, self._prev_q_t = q_measured, t
         # Every cycle, whatever the state: bad or missing data resets the speed window, so that
         # the first observation after a loss has no estimate from stale samples (S_h then uses
         # the monitored maximum).
-        human_bad = self._human_problem(t, human)
+        # (A compiled call that got past the person's data found them good, as this test would.)
+        human_bad = NO_REASON if human is not None and human is self._human_ok else self._human_problem(t, human)
         speed_bad = self._observe_speed(t, None if human_bad else human)
         if self._crowd is not None:
             human = self._crowd  # several people: the check tests every one, each with their S_h
@@ -1079,6 +1178,12 @@ class Supervisor:
             self._take_speed(self._solo)
             return NO_REASON
         solo = self._solo
+        if human is self._speed_ok:
+            # A compiled call stepped the window on these data and found the person not too
+            # fast: observing them again would give the same figures (it is idempotent).
+            self._crowd = None
+            self._take_speed(solo)
+            return NO_REASON
         one = getattr(human, "person", None) is None and not getattr(human, "missing", ())
         if one and solo._mon is None:
             self._crowd = None

@@ -15,7 +15,8 @@ periods), so the usual result is laid out for that:
 
 A result that does not fit this form (an error, no plan, other counters) crosses as one pickle.
 Pickles of results go through :class:`SharedPickler`: arrays as their bytes, the shared objects
-by index. A job is three numbers; a generation's first job carries its law, pickled.
+by index. A job is three numbers (a generation's first job carries its law, pickled), a
+cancellation one.
 """
 
 from __future__ import annotations
@@ -214,13 +215,26 @@ def encode_jobs(jobs: list[tuple[int, int, float, object]]) -> bytes:
     return _TAG_JOBS + b"".join(_JOB.pack(g, j, b) for g, j, b, _ in jobs)
 
 
+# A cancellation: the tag, then the oldest generation to keep.
+_TAG_CANCEL = b"C"
+_GENERATION = struct.Struct("<q")
+
+
+def encode_cancel(generation: int) -> bytes:
+    """The cancellation of the generations older than ``generation``, as bytes."""
+    return _TAG_CANCEL + _GENERATION.pack(generation)
+
+
 def decode_message(data: bytes):
     """A message of the parent: a batch of jobs (a list of (generation, index, brake_time, law
-    or None) tuples), a cancellation (an int) or None."""
-    if data[:1] == _TAG_JOBS:
+    or None) tuples), a cancellation (an int) or None (the end, pickled)."""
+    tag = data[:1]
+    if tag == _TAG_JOBS:
         return [(g, j, b, None) for g, j, b in _JOB.iter_unpack(memoryview(data)[1:])]
+    if tag == _TAG_CANCEL:
+        return _GENERATION.unpack_from(data, 1)[0]
     return pickle.loads(data)
 
 
 __all__ = ["ReceivedPlan", "ResultDecoder", "ResultEncoder", "SharedPickler", "SharedUnpickler", "decode_message",
-           "encode_jobs", "shared_table"]
+           "encode_cancel", "encode_jobs", "shared_table"]

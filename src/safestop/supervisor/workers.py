@@ -31,10 +31,10 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
+from safestop.supervisor import wire
 from safestop.supervisor.causes import StopCause, StopReason
 from safestop.supervisor.memory import own_pages
 from safestop.supervisor.stop_schedule import PlanJob, ScheduledStop
-from safestop.supervisor.wire import ResultDecoder, ResultEncoder, decode_message, encode_jobs, shared_table
 
 PlanFunction = Callable[[PlanJob], ScheduledStop]
 
@@ -306,11 +306,11 @@ def _plan_in_child(plan: PlanFunction, jobs, results, ids: dict[int, int], paren
     waiting: collections.deque = collections.deque()
     laws: dict = {}
     oldest = 0
-    encoder = ResultEncoder(ids)
+    encoder = wire.ResultEncoder(ids)
     while True:
         try:
             while (data := jobs.get()) is not None:
-                _take(waiting, decode_message(data), laws)
+                _take(waiting, wire.decode_message(data), laws)
         except (EOFError, OSError):
             return
         if not waiting:
@@ -380,9 +380,9 @@ class ProcessWorker(PlanningWorker):
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("fork")
-        table = shared_table(self._shared)
+        table = wire.shared_table(self._shared)
         ids = {id(obj): k for k, obj in enumerate(table)}
-        self._decoder = ResultDecoder(table)
+        self._decoder = wire.ResultDecoder(table)
         if self.ring:
             self._jobs, self._results = _Ring(JOB_RING), _Ring(RESULT_RING)
             child = (self._jobs, self._results)
@@ -420,7 +420,7 @@ class ProcessWorker(PlanningWorker):
             law = job.law if job.generation != self._law_sent else None
             self._law_sent = job.generation
             msg.append((job.generation, job.index, job.brake_time, law))
-        self._send(encode_jobs(msg))
+        self._send(wire.encode_jobs(msg))
 
     def poll(self):
         if self._results is None:
@@ -454,7 +454,7 @@ class ProcessWorker(PlanningWorker):
     def cancel_before(self, generation):
         self._oldest = max(self._oldest, generation)
         if self._proc is not None and not self._closed:
-            self._send(pickle.dumps(int(generation)))
+            self._send(wire.encode_cancel(int(generation)))
 
     @property
     def alive(self) -> bool:
