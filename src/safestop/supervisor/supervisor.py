@@ -766,7 +766,15 @@ class Supervisor:
             self._prev_q, self._prev_q_t = q, t
         self._crowd = None
         self._take_speed(solo)
-        return self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False)
+        out = self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False)
+        if o[fc.MARGIN] < PREPARE_MARGIN:
+            # A decision may be near: the stops it would take (this instant's, or the next one's
+            # when the instant advances) are read, so unpickled, now rather than in that cycle.
+            e.plan.stop  # noqa: B018
+            nxt = sch.entries.get(j + 1)
+            if nxt is not None and nxt.plan is not None:
+                nxt.plan.stop  # noqa: B018
+        return out
 
     def _fast_brake(self, t: float, human, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
         """This reacting or stopping cycle in one compiled call (:func:`fast_cycle.braking_cycle`)
@@ -878,7 +886,14 @@ class Supervisor:
             if not since <= t:  # (NaN: the first passed check)
                 since = t
             if t - since >= self.settings.resume_dwell - self._eps:
-                return None  # the way has been clear for the dwell: the Python cycle resumes
+                # The way has been clear for the dwell: the Python cycle resumes, taking what the
+                # call found (its inputs good, its check: _compiled_check) instead of redoing it.
+                self._robot_ok, self._human_ok = (q, qd), human
+                if o[fc.OBSERVED]:
+                    self._speed_ok = human
+                self._fast_check = (t, e, human, q, o[fc.G], s_r, r_sz, o[fc.S_H], margin, o[fc.DIST],
+                                    (int(o[fc.K]), int(o[fc.J])))
+                return None
         # The cycle is ordinary: record what _update and _scheduled_check record.
         f.n_cycles += 1
         f.n_rest_cycles += 1
@@ -897,8 +912,7 @@ class Supervisor:
         """The output of a compiled cycle that checked (``o``) the planned stop ``e`` of ``law``
         (started at ``start``), recorded as :meth:`_scheduled_check` and :meth:`_update` record
         theirs: the counters, the check as :class:`_Check`'s fields (built only if a Python cycle
-        reads it, :attr:`_last`) and the command. Below :data:`PREPARE_MARGIN` the stop a
-        decision would take is unpickled now, before a cycle decides."""
+        reads it, :attr:`_last`) and the command."""
         p = e.plan
         v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
         if _above_v_h(v, self._fast.v_h):
@@ -911,8 +925,6 @@ class Supervisor:
         self._last_fast = (e, start, p.t_s, r_sz, s_h, margin, dist, pair, danger, p.flagged, 0.0, law, NO_REASON,
                            None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
                            p.verified, p.verify_added, e.kept_braking)
-        if margin < PREPARE_MARGIN:
-            p.stop  # noqa: B018 - the stop a decision would take, read (unpickled) before it does
         self._last_command_q = cmd.q
         self._last_command_gamma = cmd.gamma
         reason, f = self.reason, self._fast
