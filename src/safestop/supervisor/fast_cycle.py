@@ -397,31 +397,24 @@ if njit is not None:
 
 
     @njit(cache=True, _nrt=False, inline="always")
-    def _still(rest, prev_q, qc, qdc, has_qd, t):
+    def _still(rest, prev_q, qc, qdc, has_qd, t, zero):
         """The rest monitor (``Supervisor._joint_speed`` and ``RestMonitor.check``): whether the
-        joint speed (measured, else the difference of successive measured q) is within the
-        limit. A speed that cannot be formed (no earlier q, the time not after it) passes; a
-        difference too large to divide, as the Python cycle finds it, does not."""
-        worst = 0.0
-        if has_qd:
-            for i in range(qdc.shape[0]):
-                d = abs(qdc[i] - 0.0)  # (RestMonitor.check: max_abs_diff(qd, 0); qd is finite)
-                if not d <= worst:
-                    worst = d
-            return worst <= rest[R_LIMIT]
-        t_prev = rest[R_PREV_T]
-        if rest[R_HAS_PREV] == 0.0 or not t > t_prev:
-            return True
-        dt = t - t_prev
-        big = 0.0
-        for i in range(qc.shape[0]):
-            big = max(big, abs(qc[i] - prev_q[i]))
-        if not big < 1e300 * min(dt, 1.0):
-            return False
-        for i in range(qc.shape[0]):
-            d = abs((qc[i] - prev_q[i]) / dt - 0.0)  # (RestMonitor.check: |qd - 0|)
-            if not d <= worst:
-                worst = d
+        joint speed (measured, else the difference of successive measured q, formed in ``qdc``)
+        is within the limit. A speed that cannot be formed (no earlier q, the time not after it)
+        passes; a difference too large to divide, as the Python cycle finds it, does not."""
+        if not has_qd:
+            t_prev = rest[R_PREV_T]
+            if rest[R_HAS_PREV] == 0.0 or not t > t_prev:
+                return True
+            dt = t - t_prev
+            big = 0.0
+            for i in range(qc.shape[0]):
+                big = max(big, abs(qc[i] - prev_q[i]))
+            if not big < 1e300 * min(dt, 1.0):
+                return False
+            for i in range(qc.shape[0]):
+                qdc[i] = (qc[i] - prev_q[i]) / dt
+        worst, _ = max_abs_diff(qdc, zero)  # (RestMonitor.check's test, against zeros)
         return worst <= rest[R_LIMIT]
 
     @njit(cache=True, _nrt=False)
@@ -440,7 +433,7 @@ if njit is not None:
         if status != ORDINARY:
             out[STATUS] = status
             return
-        if rest[R_ON] != 0.0 and not _still(rest, prev_q, qc, qdc, has_qd, t):
+        if rest[R_ON] != 0.0 and not _still(rest, prev_q, qc, qdc, has_qd, t, zero):
             out[STATUS] = REST_FAULT
             return
         g, gd, gdd = _law_state(plan, t)  # (the resume law's start: the rest point)
@@ -462,8 +455,9 @@ __all__ = ["SUPPORTED", "WHY", "braking_cycle", "ordinary_cycle", "refusal", "re
 
 
 class FastCycle:
-    """What :func:`ordinary_cycle` needs of one supervisor, prebuilt: the constants, the tables,
-    the work arrays and the compiled entry point for their types.
+    """What :func:`ordinary_cycle`, :func:`braking_cycle` and :func:`rest_cycle` need of one
+    supervisor, prebuilt: the constants, the tables, the work arrays and the compiled entry
+    points for their types.
 
     The dispatcher of a compiled function types every argument at every call (tens of
     microseconds for some forty arguments); the entry point of the overload does not. The
@@ -485,8 +479,6 @@ class FastCycle:
         self.nq, self.n_ssl = nq, n_ssl
         #: The shapes of the command's three arrays and of r_SZ with S_r, allocated as one each.
         self.q3, self.ssl2 = (3, nq), (2, n_ssl)
-        #: v_h, for the count of checks above it.
-        self.v_h = sep.human_speed
         mon = sup._solo.monitor
         par = np.zeros(N_PAR)
         par[P_EPS] = sup._eps
@@ -541,7 +533,7 @@ class FastCycle:
         self._path = sup.path
         self._m = -1
         self._window = None
-        self._entry_point = self._brake_entry = self.rest_entry = None
+        self._entry_point = self.brake_entry = self.rest_entry = None
         # The entry point, compiled (or loaded from the kernel cache) at set-up, not in a cycle:
         # its types do not depend on the number of SSLs or on the window's arrays.
         self.arguments(1, None)
@@ -612,12 +604,22 @@ class FastCycle:
         self.brake_stop, self.brake_state, self.poly = stop, state, poly
         return True
 
+    def takes(self, m: int, mon) -> bool:
+        """Whether the calls take ``m`` human SSLs and the speed window ``mon`` (None: none), their
+        arguments built again (:meth:`arguments`) if either changed. The window's arrays change
+        only with its ``_buf_p``, which is tested by identity: most cycles make two comparisons."""
+        if m == self._m and (mon is None or mon._buf_p is self._window[1]):
+            return True
+        if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
+            return False
+        self.arguments(m, mon)
+        return True
+
     def arguments(self, m: int, mon) -> tuple:
         """The arguments after the person's data and the entry point, for ``m`` human SSLs and
-        the speed window ``mon`` (None: none), built again if either changed. (The supervisor
-        calls it only when ``m`` is not ``_m`` or the window's ``_buf_p`` is not ``_window[1]``:
-        the window's arrays change only with it.) Those of :func:`braking_cycle` are
-        ``brake_middle`` and ``brake_entry``, built with them."""
+        the speed window ``mon`` (None: none), built again if either changed (the supervisor
+        asks through :meth:`takes`). Those of :func:`braking_cycle` are ``brake_middle`` and
+        ``brake_entry``, built with them, and :func:`rest_cycle` takes the ordinary cycle's."""
         window = (mon._buf_t, mon._buf_p, mon._sums, mon._xref, mon._st) if mon is not None else self._no_window
         if m != self._m or self._window is None or any(x is not y for x, y in zip(window, self._window)):
             self._m, self._window = m, window
@@ -625,25 +627,15 @@ class FastCycle:
             self._middle = (*window, *self.tables, *self._robot_work, *hum, *self._kin_work, np.empty(m), self.out)
             self.brake_middle = (*window, self.tables[1], self.tables[2], *self._robot_work, *hum, self.out)
             self._entry_point = self._entry_point or self._compile()
-            self.brake_entry = self._brake_entry = self._brake_entry or self._compile_brake()
+            self.brake_entry = self.brake_entry or self._compile_brake()
             self.rest_entry = self.rest_entry or self._compile_rest()
         return self._middle, self._entry_point
 
     def _compile(self):
-        """The entry point of :func:`ordinary_cycle` for the types of its arguments (compiled, or
-        loaded from Numba's cache, once per process)."""
-        import numba
-        from numba import types
-
-        f8 = types.float64
-        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
-        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.s_s), f8, any1, any1,
-                types.boolean, any2, any2, any1, *(f8,) * 8)
-        tail = (numba.typeof(np.empty(self.nq)),) * 5
-        sig = (*head, *(numba.typeof(x) for x in self._middle), *tail)
-        if sig not in ordinary_cycle.overloads:
-            ordinary_cycle.compile(sig)
-        return ordinary_cycle.get_overload(sig)
+        """The entry point of :func:`ordinary_cycle` for the types of its arguments."""
+        f8, boolean, any1, any2, of = _argument_types()
+        head = (of(self.par), of(self.plan), of(self.s_s), f8, any1, any1, boolean, any2, any2, any1, *(f8,) * 8)
+        return _overload(ordinary_cycle, head, self._middle, 5)
 
     def set_rest(self, law0, state, schedule, entry) -> None:
         """The check at rest for :func:`rest_cycle`: the resume law from the rest point (started
@@ -653,34 +645,39 @@ class FastCycle:
         self.set_entry(entry)
 
     def _compile_rest(self):
-        """The entry point of :func:`rest_cycle`, as :meth:`_compile`."""
-        import numba
-        from numba import types
-
-        f8 = types.float64
-        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
-        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.s_s), numba.typeof(self.rest),
-                any1, any1, f8, any1, any1, types.boolean, any2, any2, any1, *(f8,) * 8)
-        tail = (numba.typeof(np.empty(self.nq)),) * 3 + (numba.typeof(np.empty(self.n_ssl)),) * 2
-        sig = (*head, *(numba.typeof(x) for x in self._middle), *tail)
-        if sig not in rest_cycle.overloads:
-            rest_cycle.compile(sig)
-        return rest_cycle.get_overload(sig)
+        """The entry point of :func:`rest_cycle` for the types of its arguments."""
+        f8, boolean, any1, any2, of = _argument_types()
+        head = (of(self.par), of(self.plan), of(self.s_s), of(self.rest), any1, any1, f8, any1, any1, boolean, any2,
+                any2, any1, *(f8,) * 8)
+        return _overload(rest_cycle, head, self._middle, 5)
 
     def _compile_brake(self):
-        """The entry point of :func:`braking_cycle`, as :meth:`_compile`."""
-        import numba
-        from numba import types
+        """The entry point of :func:`braking_cycle` for the types of its arguments."""
+        f8, boolean, any1, any2, of = _argument_types()
+        head = (of(self.par), of(self.plan), of(self.brake), of(self.poly), f8, any1, any1, boolean, any2, any2, any1,
+                *(f8,) * 6)
+        return _overload(braking_cycle, head, self.brake_middle, 3)
 
-        f8 = types.float64
-        any1, any2 = types.Array(f8, 1, "A"), types.Array(f8, 2, "A")
-        head = (numba.typeof(self.par), numba.typeof(self.plan), numba.typeof(self.brake), numba.typeof(self.poly),
-                f8, any1, any1, types.boolean, any2, any2, any1, *(f8,) * 6)
-        tail = (numba.typeof(np.empty(self.nq)),) * 3
-        sig = (*head, *(numba.typeof(x) for x in self.brake_middle), *tail)
-        if sig not in braking_cycle.overloads:
-            braking_cycle.compile(sig)
-        return braking_cycle.get_overload(sig)
 
+def _argument_types() -> tuple:
+    """Numba's types of the cycles' arguments: float64, boolean, float64 arrays of 1 and 2
+    dimensions in any layout (the caller's), and ``numba.typeof``."""
+    import numba
+    from numba import types
+
+    f8 = types.float64
+    return f8, types.boolean, types.Array(f8, 1, "A"), types.Array(f8, 2, "A"), numba.typeof
+
+
+def _overload(kernel, head: tuple, middle: tuple, n_out: int):
+    """The entry point of ``kernel``'s overload for the argument types ``head``, those of the
+    prebuilt arrays ``middle`` and ``n_out`` output vectors (compiled, or loaded from Numba's
+    cache, once per process): the dispatcher would type every argument at every call."""
+    import numba
+
+    sig = (*head, *(numba.typeof(x) for x in middle), *(numba.typeof(np.empty(1)),) * n_out)
+    if sig not in kernel.overloads:
+        kernel.compile(sig)
+    return kernel.get_overload(sig)
 
 __all__ += ["FastCycle"]

@@ -44,7 +44,7 @@ from safestop.supervisor.fast_cycle import ORDINARY, FastCycle
 from safestop.supervisor.fast_cycle import refusal as fast_refusal
 from safestop.supervisor.monitors import HumanSpeedMonitor, RestMonitor, TrackingMonitor
 from safestop.supervisor.people import Crowd, HumanObservation, MonitorSettings, People, PersonSpeed
-from safestop.supervisor.planning import StopPlanning
+from safestop.supervisor.planning import PlannedStop, StopPlanning
 from safestop.supervisor.settings import SupervisorSettings
 from safestop.supervisor.speed_pool import NOTES
 from safestop.supervisor.stop_schedule import AheadPlanner, AheadStops, ScheduledStop, law_start
@@ -731,13 +731,9 @@ class Supervisor:
             f.set_entry(e)
         solo = self._solo
         mon = solo._mon
-        m = a.shape[0]
-        if m == f._m and (mon is None or mon._buf_p is f._window[1]):
-            middle, entry_point = f._middle, f._entry_point
-        else:
-            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
-                return None
-            middle, entry_point = f.arguments(m, mon)
+        if not f.takes(a.shape[0], mon):
+            return None
+        middle, entry_point = f._middle, f._entry_point
         # The command's and the zone's arrays: new ones every cycle, as the Python cycle's.
         c3, z2 = np.empty(f.q3), np.empty(f.ssl2)
         cq, cqd, cqdd, r_sz, s_r = c3[0], c3[1], c3[2], z2[0], z2[1]
@@ -751,10 +747,8 @@ class Supervisor:
         o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
             if status == fc.DANGER or status == fc.TRACKING:
-                # The call made the whole check: the Python cycle that decides takes it
-                # (_scheduled_check, for these same inputs) instead of making it again.
-                self._fast_check = (t, e, human, q, o[fc.G], s_r, r_sz, o[fc.S_H], o[fc.MARGIN], o[fc.DIST],
-                                    (int(o[fc.K]), int(o[fc.J])))
+                # The call made the whole check: the Python cycle that decides takes it.
+                self._keep_check(t, e, human, q, o, r_sz, s_r)
             return None
         # The cycle is ordinary: record what _update records.
         f.n_cycles += 1
@@ -793,11 +787,8 @@ class Supervisor:
                 f.set_law(law, state, STATE_CODES[state], law_start(law), None)
         solo = self._solo
         mon = solo._mon
-        m = a.shape[0]
-        if not (m == f._m and (mon is None or mon._buf_p is f._window[1])):
-            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
-                return None
-            f.arguments(m, mon)
+        if not f.takes(a.shape[0], mon):
+            return None
         cq, cqd, cqdd = np.empty(f.q3)
         if mon is not None:
             f.brake_entry(f.par, f.plan, f.brake, f.poly, t, q, qd if qd is not None else q, qd is not None, a, b, r,
@@ -856,13 +847,9 @@ class Supervisor:
         pl[fc.E_BRAKE_AT] = start + e.brake_time
         solo = self._solo
         mon = solo._mon
-        m = a.shape[0]
-        if m == f._m and (mon is None or mon._buf_p is f._window[1]):
-            middle = f._middle
-        else:
-            if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
-                return None
-            middle, _ = f.arguments(m, mon)
+        if not f.takes(a.shape[0], mon):
+            return None
+        middle = f._middle
         prev = self._prev_q
         f.rest[fc.R_HAS_PREV], f.rest[fc.R_PREV_T] = (1.0, self._prev_q_t) if prev is not None else (0.0, 0.0)
         c3, z2 = np.empty(f.q3), np.empty(f.ssl2)
@@ -887,12 +874,8 @@ class Supervisor:
                 since = t
             if t - since >= self.settings.resume_dwell - self._eps:
                 # The way has been clear for the dwell: the Python cycle resumes, taking what the
-                # call found (its inputs good, its check: _compiled_check) instead of redoing it.
-                self._robot_ok, self._human_ok = (q, qd), human
-                if o[fc.OBSERVED]:
-                    self._speed_ok = human
-                self._fast_check = (t, e, human, q, o[fc.G], s_r, r_sz, o[fc.S_H], margin, o[fc.DIST],
-                                    (int(o[fc.K]), int(o[fc.J])))
+                # call found (its inputs, _call_result; its check) instead of redoing it.
+                self._keep_check(t, e, human, q, o, r_sz, s_r)
                 return None
         # The cycle is ordinary: record what _update and _scheduled_check record.
         f.n_cycles += 1
@@ -915,11 +898,7 @@ class Supervisor:
         reads it, :attr:`_last`) and the command."""
         p = e.plan
         v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
-        if _above_v_h(v, self._fast.v_h):
-            self.n_speed_checks += 1
-        self._n_checks += 1
-        self._n_flagged_ahead += p.flagged
-        self._keep_braking = p.keep_braking
+        self._count_check(p, v)
         pair = (int(o[fc.K]), int(o[fc.J]))
         self._last_c = None
         self._last_fast = (e, start, p.t_s, r_sz, s_h, margin, dist, pair, danger, p.flagged, 0.0, law, NO_REASON,
@@ -932,11 +911,27 @@ class Supervisor:
                                                  0.0, True, self.human_speed, f.fallback_kind, "", reason.cause,
                                                  reason.detail))
 
+    def _count_check(self, p: PlannedStop, v: float) -> None:
+        """Count a check of the planned stop ``p`` whose S_h took the speed ``v``, and carry its
+        braking fallback on (planning ahead: :meth:`_scheduled_check` and the compiled cycles)."""
+        if _above_v_h(v, self.settings.separation.human_speed):
+            self.n_speed_checks += 1
+        self._n_checks += 1
+        self._n_flagged_ahead += p.flagged
+        self._keep_braking = p.keep_braking
+
+    def _keep_check(self, t: float, e: ScheduledStop, human, q, o: list, r_sz, s_r) -> None:
+        """Keep the check a compiled call made (``o``) of the planned stop ``e``, for the Python
+        cycle that follows at ``t`` with the same inputs (:meth:`_compiled_check` takes it)."""
+        self._fast_check = (t, e, human, q, o[fc.G], s_r, r_sz, o[fc.S_H], o[fc.MARGIN], o[fc.DIST],
+                            (int(o[fc.K]), int(o[fc.J])))
+
     def _call_result(self, human, mon, solo: PersonSpeed, stamp: float, q, qd) -> tuple[list, int]:
         """What the compiled call wrote (``out`` as a list) and its status, with the speed window's
         step recorded; a call that goes to Python is counted, and what it found good is kept for
-        the Python cycle: the robot's state (checked first), the person's data (checked next) and
-        the speed window's step when the person was not too fast."""
+        a Python cycle that follows (the cycle's own, or after an ordinary call that leaves the
+        decision to Python): the robot's state (checked first), the person's data (checked next)
+        and the speed window's step when the person was not too fast."""
         f = self._fast
         o = f.out.tolist()
         if o[fc.OBSERVED]:
@@ -944,12 +939,12 @@ class Supervisor:
         status = int(o[fc.STATUS])
         if status != ORDINARY:
             f.n_python[status] += 1
-            if status != fc.ROBOT_STATE:
-                self._robot_ok = (q, qd)
-                if status != fc.HUMAN_DATA:
-                    self._human_ok = human
-                    if o[fc.OBSERVED] and status != fc.TOO_FAST:
-                        self._speed_ok = human
+        if status != fc.ROBOT_STATE:
+            self._robot_ok = (q, qd)
+            if status != fc.HUMAN_DATA:
+                self._human_ok = human
+                if o[fc.OBSERVED] and status != fc.TOO_FAST:
+                    self._speed_ok = human
         return o, status
 
     @property
@@ -1584,14 +1579,10 @@ class Supervisor:
             r_sz = sep.safety_zone_radii(self._r_v, s_r, e.stopping_distance)
             margin, dist, pair, danger, s_h, v, age, noise, note = self._people_test(
                 human, q_measured, g0, r_sz, t, t_reach, p.t_s)
-        if _above_v_h(v, sep.human_speed):
-            self.n_speed_checks += 1
-        self._n_checks += 1
-        self._n_flagged_ahead += p.flagged
+        self._count_check(p, v)
         chk = _Check(p.t_s, e.stop(start), r_sz, s_h, margin, dist, pair, danger, p.flagged, 0.0, law, NO_REASON,
                      None, p.fallback, p.t_solver, s_r, v, age, noise, note, p.verified,
                      p.verify_added, e.kept_braking)
-        self._keep_braking = p.keep_braking
         self._last = chk
         return chk
 
