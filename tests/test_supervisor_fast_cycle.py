@@ -22,6 +22,7 @@ from safestop.numba_support import optional_njit
 from safestop.separation import SeparationParameters
 from safestop.supervisor import HumanObservation, State, Supervisor, SupervisorSettings
 from safestop.supervisor import fast_cycle as fc
+from safestop.supervisor.causes import StopCause
 
 pytestmark = pytest.mark.skipif(optional_njit() is None, reason="the fast path needs Numba")
 
@@ -129,6 +130,10 @@ def _tracking(t, obs, q):
     return t, obs, q + 0.05
 
 
+def _creep(t, obs, q):
+    return t, obs, q + 0.005  # 5 rad/s for a cycle: above rest_speed_limit, within tracking_limit
+
+
 def _numpy_time(t, obs, q):
     return np.float64(t), obs, q
 
@@ -150,8 +155,8 @@ def _strided(t, obs, q):
 
 
 FAULTS = {f.__name__[1:]: f for f in (_nan_human, _stale, _future, _missing, _negative_radius, _huge_human, _nan_q,
-                                        _list_q, _tracking, _numpy_time, _malformed, _nan_q_and_malformed_human,
-                                        _strided)}
+                                        _list_q, _tracking, _creep, _numpy_time, _malformed,
+                                        _nan_q_and_malformed_human, _strided)}
 #: Faults of the clock: the call comes this many periods late (a jump), or at the same time again.
 LATE, REPEAT = "late", "repeat"
 
@@ -231,6 +236,28 @@ def test_bad_data_late_calls_and_a_tracking_fault_give_the_python_cycles_results
         f = pair[0]._fast
         assert f.n_python[fc.HUMAN_DATA] > 0 and f.n_python[fc.TRACKING] > 0 and f.n_python[fc.ROBOT_STATE] > 0
         assert pair[0].n_tracking_faults == 1
+    finally:
+        for s in pair:
+            s.close()
+
+
+def test_an_arm_that_moves_at_rest_latches_the_rest_fault_as_the_python_cycle_does(world):
+    # The rest monitor of the compiled cycle at rest: a joint speed above rest_speed_limit (but a
+    # position within tracking_limit, so that only the rest monitor can see it) latches a rest fault.
+    first = _pair(world, "panda", "path_consistent", 0)
+    try:
+        states = _drive(first, world[2], 6000)
+    finally:
+        for s in first:
+            s.close()
+    k = next(k for k in range(len(states) - 10) if all(x is State.STOPPED for x in states[k:k + 10]))
+    pair = _pair(world, "panda", "path_consistent", 0)
+    try:
+        _drive(pair, world[2], k + 60, {k + 5: "creep"})
+        fast, python = pair
+        assert fast._fast.n_rest_cycles > 0  # the rest before the creep ran compiled
+        assert fast.n_rest_faults == python.n_rest_faults == 1
+        assert fast.fault.cause is StopCause.REST_FAULT and fast.state is State.STOPPED
     finally:
         for s in pair:
             s.close()
