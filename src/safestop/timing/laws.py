@@ -45,22 +45,24 @@ def resume_state(t_start, gamma0, rate, blend, t):
         return gamma0 + rate * (tb / 2 + (t - t_start - tb)), rate, 0.0
     u = min(max((t - t_start) / tb, 0.0), 1.0)
     # Float exponents: Python's ``u ** 4.0`` is C's pow(), and so is Numba's (an integer
-    # exponent would be repeated multiplication in Numba, a different rounding).
+    # exponent would be repeated multiplication in Numba, a different rounding). Squares are
+    # products: LLVM makes ``x ** 2.0`` x * x, which this libm's pow() rounds otherwise at times.
+    w = 1.0 - u
     return (gamma0 + rate * tb * u ** 4.0 * (2.5 + u * (-3.0 + u)),
             rate * u ** 3.0 * (10.0 + u * (-15.0 + 6.0 * u)),
-            rate / tb * 30.0 * u * u * (1.0 - u) ** 2.0)
+            rate / tb * 30.0 * u * u * (w * w))
 
 
 @formula
 def cubic_k(gamma_dot0, gamma_ddot0, t_s):
     """k = -(gamma_dot_0 + gamma_ddot_0 t_s) / t_s^2 of :class:`CubicStopLaw`."""
-    return -(gamma_dot0 + gamma_ddot0 * t_s) / t_s ** 2.0
+    return -(gamma_dot0 + gamma_ddot0 * t_s) / (t_s * t_s)  # (a product: see resume_state)
 
 
 @formula
 def cubic_gamma_end(gamma0, gamma_dot0, gamma_ddot0, t_s, k):
     """gamma_s(t* + t_s) of :class:`CubicStopLaw` (``k``: :func:`cubic_k`)."""
-    return gamma0 + gamma_dot0 * t_s + gamma_ddot0 * t_s ** 2.0 / 2 + k * t_s ** 3.0 / 3
+    return gamma0 + gamma_dot0 * t_s + gamma_ddot0 * (t_s * t_s) / 2 + k * t_s ** 3.0 / 3
 
 
 @formula
