@@ -88,3 +88,24 @@ def test_the_state_codes_are_the_order_of_the_state_enumeration():
     assert [STATE_CODES[s] for s in (State.MOVING, State.REACTING, State.STOPPING, State.STOPPED, State.RESUMING,
                                      State.DONE)] == [cycle.MOVING, cycle.REACTING, cycle.STOPPING, cycle.STOPPED,
                                                       cycle.RESUMING, cycle.DONE]
+
+
+steps = st.integers(1, 8).flatmap(lambda n: st.tuples(
+    st.lists(st.floats(1e-4, 0.05), min_size=n, max_size=n), *(st.lists(x, min_size=n, max_size=n) for _ in range(4))))
+
+
+@settings(max_examples=300, deadline=None)
+@given(steps, x, st.one_of(st.floats(-0.5, 1.5), st.just(math.nan), st.just(0.0), st.just(1.0)))
+def test_the_time_optimal_stop_is_the_same_compiled_in_python_and_dense(profile, t_start, u):
+    """The stop's per-cycle state (one formula, compiled and in Python) and its dense numpy form
+    (np.searchsorted: an independent search of the step) give the same doubles."""
+    import numpy as np
+
+    from safestop.stops.time_optimal import TimeOptimalStop, time_optimal_state
+
+    dt, s, xs, a, j = (np.array(v) for v in profile)
+    stop = TimeOptimalStop(None, t_start, s, xs, a, j, dt, "time_optimal")
+    t = t_start + u * stop.t_s
+    _same(time_optimal_state, stop.steps, stop.t_start, stop.t_s, t)
+    dense = stop._path_state(np.array([t]))
+    assert _bits(stop.path_state(t)) == _bits(tuple(float(d[0]) for d in dense))

@@ -35,7 +35,7 @@ from functools import cached_property
 
 import numpy as np
 
-from safestop.numba_support import call_omitting, njit_or_plain
+from safestop.numba_support import call_omitting, formula, njit_or_plain, plain
 from safestop.paths.path_dynamics import PathDynamics
 from safestop.stops.base import Stop, StopProblem
 from safestop.stops.constraints import ConstraintSet
@@ -262,6 +262,42 @@ def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_
             return n, 0, s
 
 
+@formula
+def time_optimal_state(steps, t_start, t_s, t):
+    """(gamma, gamma_dot, gamma_ddot) of a braking law of steps of constant path jerk at ``t``.
+
+    ``steps`` holds one column per step, its rows the step's start (from ``t_start``) and the
+    path state and jerk there: (t_k, s_k, x_k, a_k, j_k); ``t_s`` is the time to rest. Before
+    ``t_start`` the state is the first step's start, after the rest the rest (the speed and the
+    acceleration zero). The speed of a step is kept at or above zero (a NaN stays).
+    """
+    tau = min(max(t - t_start, 0.0), t_s)
+    n = steps.shape[1]
+    # The last step that starts at or before tau (np.searchsorted(..., side="right") - 1).
+    lo, hi = 0, n
+    if tau == tau:
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if steps[0, mid] <= tau:
+                lo = mid + 1
+            else:
+                hi = mid
+    else:  # (NaN: searchsorted puts it after every step)
+        lo = n
+    k = min(max(lo - 1, 0), n - 1)
+    r = tau - steps[0, k]
+    s, x, a, j = steps[1, k], steps[2, k], steps[3, k], steps[4, k]
+    g = s + r * (x + r * (0.5 * a + r * j / 6.0))
+    gd = x + r * (a + 0.5 * j * r)
+    if gd < 0.0:  # (np.maximum(gd, 0.0): a NaN and -0.0 stay)
+        gd = 0.0
+    gdd = a + j * r
+    return g, 0.0 if tau >= t_s else gd, 0.0 if t > t_start + t_s else gdd
+
+
+_time_optimal_state = plain(time_optimal_state)
+
+
 class TimeOptimalStop(Stop):
     """A braking law along the path given as steps of constant path acceleration."""
 
@@ -296,28 +332,22 @@ class TimeOptimalStop(Stop):
         return path.q(g), dq * gd[:, None], dq * gdd[:, None] + path.ddq(g) * (gd * gd)[:, None]
 
     def state_at(self, t: float):
-        g, gd, gdd = self.path_state(t)
-        q, dq, ddq = self.pd.path.state(g)
-        return q, dq * gd, dq * gdd + ddq * gd * gd
+        """(q, qd, qdd) at one time: the per-cycle fast path of :meth:`joint_state`."""
+        return self.pd.path.joint_reference(*self.path_state(t))
 
     def path_gamma(self, t: float) -> float:
         return self.path_state(t)[0]
 
     def path_state(self, t: float) -> tuple[float, float, float]:
         """(gamma, gamma_dot, gamma_ddot) at one time: :meth:`_path_state` in scalar
-        arithmetic (the same operations in the same order, so the same doubles), the call of
-        every cycle of an executed stop."""
-        t = float(t)
-        tau = min(max(t - self.t_start, 0.0), self.t_s)
-        k = min(max(int(np.searchsorted(self._t, tau, side="right")) - 1, 0), len(self._s) - 1)
-        r = tau - float(self._t[k])
-        s, x, a, j = float(self._s[k]), float(self._x[k]), float(self._a[k]), float(self._j[k])
-        g = s + r * (x + r * (0.5 * a + r * j / 6.0))
-        gd = x + r * (a + 0.5 * j * r)
-        if gd < 0.0:  # (np.maximum(gd, 0.0): a NaN and -0.0 stay)
-            gd = 0.0
-        gdd = a + j * r
-        return g, 0.0 if tau >= self.t_s else gd, 0.0 if t > self.t_start + self.t_s else gdd
+        arithmetic (:func:`time_optimal_state`: the same operations in the same order, so the
+        same doubles), the call of every cycle of an executed stop."""
+        return _time_optimal_state(self.steps, self.t_start, self.t_s, float(t))
+
+    @cached_property
+    def steps(self) -> np.ndarray:
+        """The steps as :func:`time_optimal_state` takes them: rows (t_k, s_k, x_k, a_k, j_k)."""
+        return np.ascontiguousarray(np.vstack([self._t[:-1], self._s, self._x, self._a, self._j]), dtype=float)
 
     def coulomb_sign(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
