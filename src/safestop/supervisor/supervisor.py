@@ -572,13 +572,13 @@ class Supervisor:
         """While reacting and braking (planning ahead): request the first stops of the resume
         law from the stop's rest point, so that the cycle that comes to rest finds them planned
         (it would otherwise start a new schedule and hand its first jobs over, the costliest
-        cycle of a stop), and the robot can resume as soon as the way is clear. What the cycle
-        that comes to rest reads is made ready here, in cycles that decide nothing: the rest
-        configuration (kept by the stop), the stop its first check takes (a stop from the
-        planning process is unpickled when first read) and the compiled rest cycle's check.
-        The first three cycles after the decision take one step each (together they cost the
-        first of them up to 400 us): the rest configuration, the resume law, its schedule;
-        then every cycle hands the schedule's next jobs over and takes what is ready."""
+        cycle of a stop), and the robot can resume as soon as the way is clear. The first
+        cycle after the decision does the most of it (a new schedule). What the cycle that
+        comes to rest reads is made ready here, in cycles that decide nothing: the rest
+        configuration (kept by the stop) and the stop its first check takes (a stop from the
+        planning process is unpickled when first read). The first cycles after the decision
+        take one step each (each alone cost the first of them 75-200 us): the rest
+        configuration, the resume law, its schedule; then the requests and the rest."""
         stop = self.stop
         step = self._rest_step
         if step < 3:
