@@ -43,13 +43,8 @@ import math
 import numpy as np
 
 from safestop.numba_support import optional_njit
-from safestop.stops.base import ShiftedStop
-from safestop.stops.path_consistent import PathConsistentStop
-from safestop.stops.quintic import QuinticStop
-from safestop.stops.time_optimal import TimeOptimalStop
 from safestop.supervisor.cycle import STOPPED as STOPPED_STATE
 from safestop.supervisor.support_rules import Rule, any_value, field_refusal, one_of, only
-from safestop.timing.laws import CubicStopLaw, NominalLaw
 
 njit = optional_njit()
 
@@ -572,6 +567,8 @@ class FastCycle:
     def set_law(self, law, state, state_code: int, start: float, schedule) -> None:
         """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state and its code, the
         law's start and its schedule."""
+        from safestop.timing.laws import NominalLaw
+
         if type(law) is NominalLaw:
             _write_law(self.plan, LAW_NOMINAL, law.t0, law.gamma0, law.rate, 0.0, state_code, math.inf)
         else:
@@ -593,7 +590,12 @@ class FastCycle:
         False for a stop it does not execute (the Python cycle then runs): only the
         path-consistent and the time-optimal stops on the supervisor's path and the quintic
         stop, shifted or not."""
-        # (The classes are imported with the module: an import in a cycle costs it 5-20 us each.)
+        from safestop.stops.base import ShiftedStop
+        from safestop.stops.path_consistent import PathConsistentStop
+        from safestop.stops.quintic import QuinticStop
+        from safestop.stops.time_optimal import TimeOptimalStop
+        from safestop.timing.laws import CubicStopLaw
+
         planned, shift = (stop.planned, stop.shift) if type(stop) is ShiftedStop else (stop, 0.0)
         b = self.brake
         if type(planned) is PathConsistentStop and type(planned.law) is CubicStopLaw and planned.pd.path is self._path:

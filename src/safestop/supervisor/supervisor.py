@@ -423,7 +423,6 @@ class Supervisor:
         self._n_flagged_ahead = 0
         self._ahead_law = self._ahead_law0 = None
         self._resume_at_zero: ResumeLaw | None = None
-        self._rest_step = 0  # (_prepare_rest's step for the stop being executed)
         #: The stops planned ahead of time (settings.planning == "ahead"), else None.
         self._ahead: AheadStops | None = None
         self._zero_qd = np.zeros(self.robot.nq)
@@ -576,20 +575,10 @@ class Supervisor:
         cycle after the decision does the most of it (a new schedule). What the cycle that
         comes to rest reads is made ready here, in cycles that decide nothing: the rest
         configuration (kept by the stop) and the stop its first check takes (a stop from the
-        planning process is unpickled when first read). The first cycles after the decision
-        take one step each (each alone cost the first of them 75-200 us): the rest
-        configuration, the resume law, its schedule; then the requests and the rest."""
+        planning process is unpickled when first read)."""
         stop = self.stop
-        step = self._rest_step
-        if step < 3:
-            self._rest_step = step + 1
-            if step == 0:
-                stop.final_configuration  # noqa: B018 - computed once, here rather than at rest
-            elif step == 1:
-                self._resume_law(0.0, stop.resume_gamma)  # (built once per rest point)
-            else:
-                self._ahead.use(self._resume_at_zero)  # (a new schedule: the old one's jobs cancelled)
-            return
+        stop.final_configuration  # noqa: B018 - computed once, here rather than at rest
+        self._resume_law(0.0, stop.resume_gamma)  # (built once per rest point)
         sch = self._ahead.use(self._resume_at_zero)
         self._ahead.refill(0)
         e = sch.entries.get(0)
@@ -1363,7 +1352,6 @@ class Supervisor:
         if self._ahead is not None:
             self._ahead.drop()  # the law ends with this stop
         self.stops.append(chk.stop)
-        self._rest_step = 0
         self.n_stops += 1
         if chk.fallback is not None or kept:
             self.fallback_stops.append(chk.stop)
