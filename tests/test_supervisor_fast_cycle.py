@@ -204,6 +204,7 @@ def _stops_and_resumes(states) -> tuple[int, int]:
 
 @pytest.mark.parametrize(("robot", "approach", "seed"), [
     ("panda", "path_consistent", 0), ("panda", "quintic", 1), ("ur5", "path_consistent", 2), ("xarm7", "quintic", 0),
+    ("panda", "time_optimal", 0), ("ur5", "time_optimal", 1),
 ])
 def test_the_fast_path_gives_the_python_cycles_results_through_stops_and_resumes(world, robot, approach, seed):
     pair = _pair(world, robot, approach, seed)
@@ -213,14 +214,15 @@ def test_the_fast_path_gives_the_python_cycles_results_through_stops_and_resumes
         moving = sum(s in (State.MOVING, State.RESUMING) for s in states)
         assert f.n_cycles > 0.9 * moving  # most cycles of the motion ran compiled ...
         braking = sum(s in (State.REACTING, State.STOPPING) for s in states)
-        # ... and of the stops (but the cycle that commits and the one that starts braking) ...
+        # ... and of the stops (but the cycle that commits and the one that comes to rest) ...
         assert f.n_brake_cycles > 0.75 * braking
         at_rest = sum(s is State.STOPPED for s in states)
-        assert f.n_rest_cycles > 0.75 * at_rest  # ... and at rest (but the cycles that come to rest or resume)
+        assert f.n_rest_cycles > 0.75 * at_rest  # ... and at rest (but the cycles that resume)
         stops, resumes = _stops_and_resumes(states)
-        assert stops > 0 and resumes > 0  # ... through stops and resumes, which went to Python
-        assert f.n_python[fc.DANGER] > 0
-        assert f.n_checks_taken > 0  # the Python cycles that decided took the compiled call's check
+        assert stops > 0 and resumes > 0  # ... through stops and resumes
+        # The decisions to stop and to resume were made after the compiled call, in the cycle's
+        # time: of those, a few went to the Python cycle (which takes the call's check).
+        assert f.n_decisions > 0.75 * stops and f.n_resumes > 0.75 * resumes
     finally:
         for s in pair:
             s.close()

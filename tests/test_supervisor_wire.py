@@ -24,6 +24,7 @@ from safestop.supervisor.wire import (
     encode_jobs,
     shared_table,
 )
+from safestop.timing.laws import NominalLaw, ResumeLaw
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,12 +122,22 @@ def test_a_planned_stop_is_unpickled_only_when_read():
     assert type(again) is PlannedStop and again.t_s == 0.4 and np.array_equal(again.stop.q, r.plan.stop.q)
 
 
-@pytest.mark.parametrize("law", [None, "a law"])
+LAWS = [None, "a law", NominalLaw(0.25, 0.1, 0.2), ResumeLaw(-1.5, 0.3, 0.2, 0.5), ResumeLaw(0.0, 1.0, 0.0, 1e-9)]
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda x: type(x).__name__)
 @given(jobs=st.lists(st.tuples(st.integers(0, 2**62), st.integers(0, 2**62), FLOATS), max_size=5))
 def test_jobs_cross_as_numbers_and_a_law_with_them(jobs, law):
     msg = [(g, j, b, law if k == 0 else None) for k, (g, j, b) in enumerate(jobs)]
-    back = decode_message(encode_jobs(msg))
+    data = encode_jobs(msg)
+    back = decode_message(data)
     assert back == msg
+    if jobs and isinstance(law, (NominalLaw, ResumeLaw)):
+        assert type(back[0][3]) is type(law) and data[:1] == b"L"  # as numbers, not pickled
+    # A law on a later job too: pickled, whatever the laws.
+    if len(jobs) > 1:
+        twice = [*msg[:-1], (*msg[-1][:3], NominalLaw(0.0, 0.5, 0.1))]
+        assert decode_message(encode_jobs(twice)) == twice
 
 
 @given(generation=st.integers(0, 2**63 - 1))

@@ -43,8 +43,13 @@ import math
 import numpy as np
 
 from safestop.numba_support import optional_njit
+from safestop.stops.base import ShiftedStop
+from safestop.stops.path_consistent import PathConsistentStop
+from safestop.stops.quintic import QuinticStop
+from safestop.stops.time_optimal import TimeOptimalStop
 from safestop.supervisor.cycle import STOPPED as STOPPED_STATE
 from safestop.supervisor.support_rules import Rule, any_value, field_refusal, one_of, only
+from safestop.timing.laws import CubicStopLaw, NominalLaw
 
 njit = optional_njit()
 
@@ -71,7 +76,7 @@ LAW_NOMINAL, LAW_RESUME = 0, 1
 (B_STATE, B_START, B_END, B_KIND, B_SHIFT, B_T0, B_G0, B_GD0, B_GDD0, B_TS, B_K) = range(11)
 N_BRAKE = 11
 #: The stop codes of ``brake[B_KIND]``.
-STOP_CUBIC, STOP_QUINTIC = 0, 1
+STOP_CUBIC, STOP_QUINTIC, STOP_TIME_OPTIMAL = 0, 1, 2
 # The rest monitor (``rest``), for :func:`rest_cycle`: whether it is on, its limit, and the time
 # of the last measured configuration (whether there is one).
 (R_ON, R_LIMIT, R_PREV_T, R_HAS_PREV) = range(4)
@@ -153,6 +158,7 @@ if njit is not None:
     from safestop.robot.kernels import SINCOS_LIBRARY, point_kinematics_batch_into
     from safestop.separation.protective_distance import human_separation, zone_radius
     from safestop.stops._quintic_kernel import horner_into
+    from safestop.stops.time_optimal import time_optimal_state
     from safestop.supervisor.cycle import REACTING as REACTING_CODE
     from safestop.supervisor.cycle import STOPPED as STOPPED_CODE
     from safestop.supervisor.cycle import data_age, is_danger, path_done, top_of_cycle
@@ -315,10 +321,11 @@ if njit is not None:
         test's).
 
         Writes ``out``: ``STATUS`` (:data:`ORDINARY` or why not, :data:`WHY`) and the check's and
-        the speed window's figures; for an ordinary cycle, the command (q, qd, qdd) into ``cq``,
-        ``cqd``, ``cqdd`` and r_SZ and S_r into ``r_sz`` and ``s_r``. With ``out[OBSERVED]`` the speed
-        window took the sample (``out[EVENT]``, ``SPEED``, ``NOISE``, ``PEAK``, ``PEAK_T``, ...:
-        what the monitor and the person record), whatever the status.
+        the speed window's figures; for an ordinary cycle and one that finds danger, the command
+        (q, qd, qdd) into ``cq``, ``cqd``, ``cqdd`` and r_SZ and S_r into ``r_sz`` and ``s_r``.
+        With ``out[OBSERVED]`` the speed window took the sample (``out[EVENT]``, ``SPEED``,
+        ``NOISE``, ``PEAK``, ``PEAK_T``, ...: what the monitor and the person record), whatever
+        the status.
         """
         eps = par[P_EPS]
         status = _inputs(par, t, q, qd, has_qd, ha, hb, hr, stamp, qc, qdc, hac, hbc, hrc, out)
@@ -339,12 +346,15 @@ if njit is not None:
         if not ok:
             out[STATUS] = TOO_FAST
             return
-        if is_danger(margin) or not margin == margin:
-            out[STATUS] = DANGER
-            return
-        # Supervisor._command and the tracking monitor.
+        # Supervisor._command and the tracking monitor: the command is the law's whether or not the
+        # check fails (a decision commits to a stop that begins braking at t* > t).
         _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
-        out[STATUS] = ORDINARY if _tracking_ok(par, qc, cq) else TRACKING
+        if not _tracking_ok(par, qc, cq):
+            out[STATUS] = TRACKING
+        elif is_danger(margin) or not margin == margin:
+            out[STATUS] = DANGER
+        else:
+            out[STATUS] = ORDINARY
 
     @njit(cache=True, _nrt=False)
     def braking_cycle(par, plan, brake, poly, t, q, qd, has_qd, ha, hb, hr, stamp, last_stamp, speed, noise, peak,
@@ -357,8 +367,10 @@ if njit is not None:
         ``brake`` (``B_*``) holds the state's code, the stop's phase boundaries and the stop
         being executed: while reacting the command is the law's (``plan``, as in
         :func:`ordinary_cycle`); while stopping, the path-consistent stop's cubic law on the path
-        (:func:`~safestop.timing.laws.cubic_state`, then the path reference) or the quintic
-        stop's polynomials ``poly`` (``QuinticStop.state_at``), at ``t`` minus the stop's shift.
+        (:func:`~safestop.timing.laws.cubic_state`, then the path reference), the time-optimal
+        stop's steps ``poly`` (:func:`~safestop.stops.time_optimal.time_optimal_state`, then the
+        path reference) or the quintic stop's polynomials ``poly`` (``QuinticStop.state_at``), at
+        ``t`` minus the stop's shift.
         ``out[STATE_AFTER]`` is the state after the transition at the top of the cycle
         (:func:`~safestop.supervisor.cycle.top_of_cycle`); the cycle at which the robot comes to
         rest is not ordinary (the Python cycle enters the rest). ``out[G]`` is the command's
@@ -387,6 +399,9 @@ if njit is not None:
         elif kind == STOP_CUBIC:
             g, gd, gdd = cubic_state(brake[B_T0], brake[B_G0], brake[B_GD0], brake[B_GDD0], brake[B_TS], brake[B_K],
                                      t - brake[B_SHIFT])
+            _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
+        elif kind == STOP_TIME_OPTIMAL:
+            g, gd, gdd = time_optimal_state(poly, brake[B_T0], brake[B_TS], t - brake[B_SHIFT])
             _reference_into(waypoints, delta, g, gd, gdd, cq, cqd, cqdd)
         else:
             tau = min(max(t - brake[B_SHIFT] - brake[B_T0], 0.0), brake[B_TS])
@@ -528,8 +543,14 @@ class FastCycle:
         self.rest = np.zeros(N_REST)
         if sup._rest is not None:
             self.rest[R_ON], self.rest[R_LIMIT] = 1.0, sup._rest.limit
-        #: The resume schedule whose first stops are all planned (the rest cycle's precondition).
-        self.rest_schedule = None
+        #: The resume schedule whose first stops are all planned (the rest cycle's precondition),
+        #: and the check at rest: the resume law and its first planned stop (``rest_at``), in their
+        #: own ``rest_plan`` and ``rest_s_s`` (set while the robot brakes, ``rest_figures`` their
+        #: diagnostics), so that the cycle that comes to rest finds them written.
+        self.rest_schedule = self.rest_at = None
+        self.rest_plan = np.full(N_PLAN, math.nan)
+        self.rest_s_s = np.zeros(n_ssl)
+        self.rest_figures = (False, "")
         self._path = sup.path
         self._m = -1
         self._window = None
@@ -539,8 +560,11 @@ class FastCycle:
         self.arguments(1, None)
         self._m = -1
         #: Cycles run compiled (of them, reacting or stopping: ``n_brake_cycles``; at rest:
-        #: ``n_rest_cycles``), and the cycles that went to Python after a call, by :data:`WHY`.
-        self.n_cycles = self.n_brake_cycles = self.n_rest_cycles = 0
+        #: ``n_rest_cycles``; the decisions to stop and the resumes, made after the call without the
+        #: Python cycle: ``n_decisions``, ``n_resumes``), and the cycles that went to Python after a
+        #: call, by :data:`WHY` (one that came to rest, then went to Python from its call at rest,
+        #: counts under both reasons).
+        self.n_cycles = self.n_brake_cycles = self.n_rest_cycles = self.n_decisions = self.n_resumes = 0
         self.n_python = [0] * len(WHY)
         #: Checks of calls that went to Python (danger, tracking) that the Python cycle took as made.
         self.n_checks_taken = 0
@@ -548,44 +572,28 @@ class FastCycle:
     def set_law(self, law, state, state_code: int, start: float, schedule) -> None:
         """The law that runs (a ``NominalLaw`` or a ``ResumeLaw``), the state and its code, the
         law's start and its schedule."""
-        from safestop.timing.laws import NominalLaw
-
-        pl = self.plan
         if type(law) is NominalLaw:
-            pl[L_KIND], pl[L_T0], pl[L_G0], pl[L_RATE], pl[L_BLEND] = LAW_NOMINAL, law.t0, law.gamma0, law.rate, 0.0
-            pl[L_RESUME_END] = math.inf
+            _write_law(self.plan, LAW_NOMINAL, law.t0, law.gamma0, law.rate, 0.0, state_code, math.inf)
         else:
-            pl[L_KIND], pl[L_T0], pl[L_G0], pl[L_RATE], pl[L_BLEND] = (LAW_RESUME, law.t_start, law.gamma0, law.rate,
-                                                                       law.blend)
-            # As Supervisor._update computes it.
-            pl[L_RESUME_END] = law.t_start + law.blend if state_code == 4 else math.inf
-        pl[L_STATE] = state_code
+            # (the resume's end as Supervisor._update computes it)
+            _write_law(self.plan, LAW_RESUME, law.t_start, law.gamma0, law.rate, law.blend, state_code,
+                       law.t_start + law.blend if state_code == 4 else math.inf)
         self.law, self.state, self.start, self.schedule = law, state, start, schedule
         self.state_code = state_code
         self.entry = None
 
     def set_entry(self, entry) -> None:
         """The planned stop of this cycle's braking instant (a ``ScheduledStop`` of the schedule)."""
-        pl = self.plan
-        pl[E_GAMMA] = entry.gamma
-        pl[E_TS] = entry.plan.t_s
-        pl[E_BRAKE_AT] = self.start + entry.brake_time  # (as Supervisor._scheduled_check adds them)
-        self.s_s[:] = entry.stopping_distance
+        #: The entry's figures in the diagnostics (flagged, the fallback's kind).
+        self.figures = _write_entry(self.plan, self.s_s, self.start, entry)
         self.entry = entry  # (its stop is read only if a check is: most are never executed)
-        p = entry.plan
-        #: The entry's figures in the diagnostics.
-        self.flagged = p.flagged and True
-        self.fallback_kind = p.fallback.kind if p.fallback is not None else ""
 
     def set_brake(self, stop, state, state_code: int) -> bool:
         """The stop being executed and the state (reacting or stopping) for :func:`braking_cycle`;
         False for a stop it does not execute (the Python cycle then runs): only the
-        path-consistent stop on the supervisor's path and the quintic stop, shifted or not."""
-        from safestop.stops.base import ShiftedStop
-        from safestop.stops.path_consistent import PathConsistentStop
-        from safestop.stops.quintic import QuinticStop
-        from safestop.timing.laws import CubicStopLaw
-
+        path-consistent and the time-optimal stops on the supervisor's path and the quintic
+        stop, shifted or not."""
+        # (The classes are imported with the module: an import in a cycle costs it 5-20 us each.)
         planned, shift = (stop.planned, stop.shift) if type(stop) is ShiftedStop else (stop, 0.0)
         b = self.brake
         if type(planned) is PathConsistentStop and type(planned.law) is CubicStopLaw and planned.pd.path is self._path:
@@ -598,6 +606,9 @@ class FastCycle:
             if poly.shape != self._no_poly.shape or poly.dtype != np.float64 or not poly.flags.c_contiguous:
                 return False
             b[B_KIND], b[B_T0], b[B_TS] = STOP_QUINTIC, planned.t_start, planned.t_s
+        elif type(planned) is TimeOptimalStop and planned.pd.path is self._path:
+            poly = planned.steps  # (the kernel's stop argument: the quintic's polynomials, or these)
+            b[B_KIND], b[B_T0], b[B_TS] = STOP_TIME_OPTIMAL, planned.t_start, planned.t_s
         else:
             return False
         b[B_STATE], b[B_SHIFT], b[B_START], b[B_END] = state_code, shift, stop.t_start, stop.t_end
@@ -637,12 +648,15 @@ class FastCycle:
         head = (of(self.par), of(self.plan), of(self.s_s), f8, any1, any1, boolean, any2, any2, any1, *(f8,) * 8)
         return _overload(ordinary_cycle, head, self._middle, 5)
 
-    def set_rest(self, law0, state, schedule, entry) -> None:
+    def set_rest(self, law0, schedule, entry) -> None:
         """The check at rest for :func:`rest_cycle`: the resume law from the rest point (started
-        at 0, ``law0``; each cycle starts it at t, ``plan[L_T0]``), its schedule and the entry of
-        its first braking instant (each cycle writes its braking instant, ``plan[E_BRAKE_AT]``)."""
-        self.set_law(law0, state, STOPPED_STATE, 0.0, schedule)
-        self.set_entry(entry)
+        at 0, ``law0``; each cycle starts it at t, ``rest_plan[L_T0]``), its schedule, whose first
+        stops are all planned, and the entry of its first braking instant (each cycle writes its
+        braking instant, ``rest_plan[E_BRAKE_AT]``)."""
+        _write_law(self.rest_plan, LAW_RESUME, law0.t_start, law0.gamma0, law0.rate, law0.blend, STOPPED_STATE,
+                   math.inf)
+        self.rest_figures = _write_entry(self.rest_plan, self.rest_s_s, 0.0, entry)
+        self.rest_schedule, self.rest_at = schedule, entry
 
     def _compile_rest(self):
         """The entry point of :func:`rest_cycle` for the types of its arguments."""
@@ -657,6 +671,24 @@ class FastCycle:
         head = (of(self.par), of(self.plan), of(self.brake), of(self.poly), f8, any1, any1, boolean, any2, any2, any1,
                 *(f8,) * 6)
         return _overload(braking_cycle, head, self.brake_middle, 3)
+
+
+def _write_law(pl: np.ndarray, kind: float, t0: float, g0: float, rate: float, blend: float, state_code: int,
+               resume_end: float) -> None:
+    """A timing law into a plan (``L_*``)."""
+    pl[L_KIND], pl[L_T0], pl[L_G0], pl[L_RATE], pl[L_BLEND] = kind, t0, g0, rate, blend
+    pl[L_STATE], pl[L_RESUME_END] = state_code, resume_end
+
+
+def _write_entry(pl: np.ndarray, s_s: np.ndarray, start: float, entry) -> tuple[bool, str]:
+    """A planned stop (``ScheduledStop``) of a law started at ``start`` into a plan (``E_*``) and
+    its stopping distances; returns its figures in the diagnostics (flagged, the fallback's kind)."""
+    pl[E_GAMMA] = entry.gamma
+    pl[E_TS] = entry.plan.t_s
+    pl[E_BRAKE_AT] = start + entry.brake_time  # (as Supervisor._scheduled_check adds them)
+    s_s[:] = entry.stopping_distance
+    p = entry.plan
+    return p.flagged and True, p.fallback.kind if p.fallback is not None else ""
 
 
 def _argument_types() -> tuple:

@@ -224,6 +224,9 @@ __all__ = ["AheadPlanner", "PlanJob", "ScheduledStop", "StopSchedule", "law_star
 
 #: At most this many jobs are handed to the worker per cycle (each is pickled and written).
 JOBS_PER_CYCLE = 2
+#: The planned stops of a retired schedule freed per cycle (:meth:`AheadStops.refill`): a whole
+#: schedule freed at once (its read stops, their arrays) cost the cycle that let it go 40 us.
+RECLAIM_PER_CYCLE = 4
 
 
 class AheadStops:
@@ -261,6 +264,8 @@ class AheadStops:
         self._per_cycle = getattr(worker, "jobs_per_cycle", JOBS_PER_CYCLE)
         self._forgot: StopSchedule | None = None  # the schedule and index of the last forget_before
         self._forgot_index = -1
+        #: Schedules let go (a new law, a commit), whose stops later cycles free a few at a time.
+        self._retired: list[StopSchedule] = []
 
     def use(self, law: TimingLaw) -> StopSchedule:
         """The schedule of ``law`` (started at 0): the present one, or a new generation."""
@@ -268,6 +273,8 @@ class AheadStops:
         if sch is None or sch.law != law:
             self._generation += 1
             self.worker.cancel_before(self._generation)
+            if sch is not None:
+                self._retired.append(sch)
             sch = self.schedule = StopSchedule(self._generation, law, self.reaction_time, self.spacing)
         return sch
 
@@ -276,7 +283,18 @@ class AheadStops:
         if self.schedule is not None:
             self._generation += 1
             self.worker.cancel_before(self._generation)
+            self._retired.append(self.schedule)
             self.schedule = None
+
+    def _reclaim(self) -> None:
+        """Free up to :data:`RECLAIM_PER_CYCLE` stops of the oldest retired schedule (no cycle
+        refers to them: a retired schedule is only compared by identity)."""
+        entries = self._retired[0].entries
+        for _ in range(RECLAIM_PER_CYCLE):
+            if not entries:
+                del self._retired[0]
+                return
+            entries.popitem()
 
     def refill(self, index: int) -> None:
         """Request the stops up to ``index`` + ahead (at most the worker's ``jobs_per_cycle``,
@@ -295,6 +313,8 @@ class AheadStops:
         if done or self._forgot is not sch or self._forgot_index != index:
             sch.forget_before(index)
             self._forgot, self._forgot_index = sch, index
+        if self._retired:
+            self._reclaim()
 
     def prime(self, law: TimingLaw) -> None:
         """Plan the first stops of ``law`` now, in the caller's thread, and start the worker

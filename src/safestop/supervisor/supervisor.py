@@ -423,6 +423,7 @@ class Supervisor:
         self._n_flagged_ahead = 0
         self._ahead_law = self._ahead_law0 = None
         self._resume_at_zero: ResumeLaw | None = None
+        self._rest_step = 0  # (_prepare_rest's step for the stop being executed)
         #: The stops planned ahead of time (settings.planning == "ahead"), else None.
         self._ahead: AheadStops | None = None
         self._zero_qd = np.zeros(self.robot.nq)
@@ -571,19 +572,32 @@ class Supervisor:
         """While reacting and braking (planning ahead): request the first stops of the resume
         law from the stop's rest point, so that the cycle that comes to rest finds them planned
         (it would otherwise start a new schedule and hand its first jobs over, the costliest
-        cycle of a stop), and the robot can resume as soon as the way is clear. The first
-        cycle after the decision does the most of it (a new schedule). What the cycle that
-        comes to rest reads is made ready here, in cycles that decide nothing: the rest
-        configuration (kept by the stop) and the stop its first check takes (a stop from the
-        planning process is unpickled when first read)."""
+        cycle of a stop), and the robot can resume as soon as the way is clear. What the cycle
+        that comes to rest reads is made ready here, in cycles that decide nothing: the rest
+        configuration (kept by the stop), the stop its first check takes (a stop from the
+        planning process is unpickled when first read) and the compiled rest cycle's check.
+        The first three cycles after the decision take one step each (together they cost the
+        first of them up to 400 us): the rest configuration, the resume law, its schedule;
+        then every cycle hands the schedule's next jobs over and takes what is ready."""
         stop = self.stop
-        stop.final_configuration  # noqa: B018 - computed once, here rather than at rest
-        self._resume_law(0.0, stop.resume_gamma)  # (built once per rest point)
+        step = self._rest_step
+        if step < 3:
+            self._rest_step = step + 1
+            if step == 0:
+                stop.final_configuration  # noqa: B018 - computed once, here rather than at rest
+            elif step == 1:
+                self._resume_law(0.0, stop.resume_gamma)  # (built once per rest point)
+            else:
+                self._ahead.use(self._resume_at_zero)  # (a new schedule: the old one's jobs cancelled)
+            return
         sch = self._ahead.use(self._resume_at_zero)
         self._ahead.refill(0)
         e = sch.entries.get(0)
         if e is not None and e.plan is not None:
             e.plan.stop  # noqa: B018
+            f = self._fast
+            if f is not None and (sch is not f.rest_schedule or e is not f.rest_at):
+                self._set_rest(sch, self._resume_at_zero)
 
     def close(self) -> None:
         """Stop the planning worker (the supervisor must not be updated afterwards)."""
@@ -720,11 +734,13 @@ class Supervisor:
                 return None
             f.set_law(law, state, STATE_CODES[state], law_start(law), sch)
         j = sch.index_for(t - f.start, self._eps)
-        ahead.refill(j)
-        self._refilled = (t, j)
         e = sch.entries.get(j)
-        if e is None:
-            return None
+        if e is None:  # (else the refill comes after the check, as in _ahead_check)
+            ahead.refill(j)
+            self._refilled = (t, j)
+            e = sch.entries.get(j)
+            if e is None:
+                return None
         if e is not f.entry:  # (an entry is immutable: checked once, when it is set)
             if e.plan is None or e.plan.fault:
                 return None
@@ -746,21 +762,25 @@ class Supervisor:
                         solo.noise_margin, *middle, cq, cqd, cqdd, r_sz, s_r)
         o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
+            if status == fc.DANGER and o[fc.MARGIN] == o[fc.MARGIN]:
+                # The check failed: commit to its stop here, as the Python cycle would.
+                return self._fast_decision(t, human, q, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]),
+                                           r_sz, s_r)
             if status == fc.DANGER or status == fc.TRACKING:
                 # The call made the whole check: the Python cycle that decides takes it.
+                f.n_python[fc.DANGER] += status == fc.DANGER
                 self._keep_check(t, e, human, q, o, r_sz, s_r)
             return None
         # The cycle is ordinary: record what _update records.
+        if self._refilled is None:
+            ahead.refill(j)
         f.n_cycles += 1
         new = int(o[fc.STATE_AFTER])
         if new != f.state_code:  # (resuming to moving at the end of the blend)
             self.state = state = _STATES[new]
-        self._last_t = t
-        if self._rest is not None:
-            self._prev_q, self._prev_q_t = q, t
-        self._crowd = None
-        self._take_speed(solo)
-        out = self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False)
+        self._record_call(t, q)
+        out = self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False,
+                                   f.figures)
         if o[fc.MARGIN] < PREPARE_MARGIN:
             # A decision may be near: the stops it would take (this instant's, or the next one's
             # when the instant advances) are read, so unpickled, now rather than in that cycle.
@@ -769,6 +789,24 @@ class Supervisor:
             if nxt is not None and nxt.plan is not None:
                 nxt.plan.stop  # noqa: B018
         return out
+
+    def _fast_decision(self, t: float, human, q, o: list, e: ScheduledStop, start: float, law, cmd: Command,
+                       r_sz, s_r) -> SupervisorOutput:
+        """The cycle whose compiled call (``o``) found danger with the planned stop ``e`` of
+        ``law`` (started at ``start``): what :meth:`_update` does after the same check, without
+        its input checks (the call made them) or the check itself (its figures are the call's:
+        ``_compiled_check``). The commit, the reason and the diagnostics are the Python cycle's
+        own methods; the command is the law's at t (the stop brakes at t* > t)."""
+        f = self._fast
+        f.n_cycles += 1
+        f.n_decisions += 1
+        self._record_call(t, q)
+        self._keep_call_check(o, e, start, law, r_sz, s_r, True)
+        chk = self._last
+        self._commit(chk, self._danger(chk, human))
+        self._last_command_q = cmd.q
+        self._last_command_gamma = cmd.gamma
+        return SupervisorOutput(cmd, self._diagnostics(t, True))
 
     def _fast_brake(self, t: float, human, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
         """This reacting or stopping cycle in one compiled call (:func:`fast_cycle.braking_cycle`)
@@ -799,6 +837,12 @@ class Supervisor:
                           *f.brake_middle, cq, cqd, cqdd)
         o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
+            if status == fc.AT_REST:
+                # The stop ends: enter the rest, and this cycle is one at rest (as in _update).
+                self._enter_stopped()
+                out = self._fast_rest(t, human, q, qd, a, b, r, stamp)
+                f.n_python[fc.AT_REST] += out is None
+                return out
             return None
         # The cycle is ordinary: do and record what _update does.
         f.n_cycles += 1
@@ -806,13 +850,9 @@ class Supervisor:
         new = int(o[fc.STATE_AFTER])
         if new != STATE_CODES[state]:  # (reacting to stopping: braking begins)
             self.state = _STATES[new]
-        self._last_t = t
+        self._record_call(t, q)
         if self._ahead is not None:  # (no fault: the caller checked)
             self._prepare_rest()
-        if self._rest is not None:
-            self._prev_q, self._prev_q_t = q, t
-        self._crowd = None
-        self._take_speed(solo)
         g = o[fc.G]
         self._last_command_q = cq
         self._last_command_gamma = g
@@ -830,19 +870,15 @@ class Supervisor:
         if ahead is None or _path_done(gamma) or law0 is None or law0.gamma0 != gamma:
             return None
         sch = ahead.schedule
-        if sch is not f.rest_schedule:  # (once its first stops are planned, they stay)
-            if sch is None or sch.law != law0 or not sch.ready_through(ahead.ahead):
-                return None
-            f.rest_schedule = sch
+        if sch is not f.rest_schedule and (sch is None or sch.law != law0):
+            return None
         ahead.refill(0)  # (the check at rest uses the stop of the schedule's first braking instant)
         self._refilled = (t, 0)
-        e = sch.entries.get(0)
-        if e is None or e.plan is None or e.plan.fault:
-            return None
-        if e is not f.entry or f.state is not _STOPPED or f.schedule is not sch:
-            f.set_rest(law0, _STOPPED, sch, e)
+        if (sch is not f.rest_schedule or sch.entries.get(0) is not f.rest_at) and not self._set_rest(sch, law0):
+            return None  # (else it is written: by _prepare_rest, or by an earlier cycle at rest)
+        e = f.rest_at
         start = law0.t_start + t  # (the resume law shifted to t, as _resume_law places it)
-        pl = f.plan
+        pl = f.rest_plan
         pl[fc.L_T0] = start
         pl[fc.E_BRAKE_AT] = start + e.brake_time
         solo = self._solo
@@ -855,13 +891,13 @@ class Supervisor:
         c3, z2 = np.empty(f.q3), np.empty(f.ssl2)
         cq, cqd, cqdd, r_sz, s_r = c3[0], c3[1], c3[2], z2[0], z2[1]
         if mon is not None:
-            f.rest_entry(f.par, pl, f.s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q,
+            f.rest_entry(f.par, pl, f.rest_s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q,
                          qd if qd is not None else q, qd is not None, a, b, r, stamp, mon._last_stamp, mon._speed,
                          mon._noise, solo._peak, solo._peak_t, 0.0, 0.0, *middle, cq, cqd, cqdd, r_sz, s_r)
         else:
-            f.rest_entry(f.par, pl, f.s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q, q, False, a,
-                         b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used, solo.noise_margin, *middle, cq, cqd,
-                         cqdd, r_sz, s_r)
+            f.rest_entry(f.par, pl, f.rest_s_s, f.rest, self._rest_q, prev if prev is not None else q, t, q, q,
+                         False, a, b, r, stamp, 0.0, 0.0, 0.0, 0.0, 0.0, solo.v_used, solo.noise_margin, *middle, cq,
+                         cqd, cqdd, r_sz, s_r)
         o, status = self._call_result(human, mon, solo, stamp, q, qd)
         if status != ORDINARY:
             return None
@@ -873,43 +909,95 @@ class Supervisor:
             if not since <= t:  # (NaN: the first passed check)
                 since = t
             if t - since >= self.settings.resume_dwell - self._eps:
-                # The way has been clear for the dwell: the Python cycle resumes, taking what the
-                # call found (its inputs, _call_result; its check) instead of redoing it.
-                self._keep_check(t, e, human, q, o, r_sz, s_r)
-                return None
+                return self._fast_resume(t, human, q, o, e, r_sz, s_r)
         # The cycle is ordinary: record what _update and _scheduled_check record.
         f.n_cycles += 1
         f.n_rest_cycles += 1
-        self._last_t = t
-        if self._rest is not None:
-            self._prev_q, self._prev_q_t = q, t
-        self._crowd = None
-        self._take_speed(solo)
+        self._record_call(t, q)
         self._clear_since = since if clear else math.nan
         # (The check's law is the resume law that would start at t, a new one every cycle in
         # Python; none is made here: no later check refers to it.)
-        return self._checked_output(t, _STOPPED, o, e, start, None, Command(cq, cqd, cqdd, gamma), r_sz, s_r, danger)
+        return self._checked_output(t, _STOPPED, o, e, start, None, Command(cq, cqd, cqdd, gamma), r_sz, s_r, danger,
+                                    f.rest_figures)
+
+    def _set_rest(self, sch, law0: ResumeLaw) -> bool:
+        """Write the check at rest of the schedule ``sch`` of the resume law ``law0`` for the
+        compiled rest cycle, once its first stops are all planned; whether it is written."""
+        if sch is None or sch.law != law0 or not sch.ready_through(self._ahead.ahead):
+            return False
+        e = sch.entries[0]
+        if e.plan is None or e.plan.fault:
+            return False
+        self._fast.set_rest(law0, sch, e)
+        return True
+
+    def _fast_resume(self, t: float, human, q, o: list, e: ScheduledStop, r_sz, s_r) -> SupervisorOutput | None:
+        """The cycle at rest whose compiled call (``o``) found the way clear for the dwell with the
+        planned stop ``e``: the resume, as :meth:`_update` makes it after the same check (its
+        inputs, the call's; the check, the call's figures: ``_compiled_check``), with its command
+        and tracking monitor. None, for the Python cycle to resume taking the call's check, when
+        the resume law's state or schedule is not the one the call checked."""
+        law = self._resume_law(t)
+        start = law_start(law)
+        if law is not self._ahead_law:  # (as _ahead_check: the law's own schedule)
+            self._ahead_law, self._ahead_law0 = law, law.shifted(-start)
+        sch = self._ahead.schedule
+        g, gd, gdd = law.state(t)
+        if self._ahead.use(self._ahead_law0) is not sch or g != o[fc.G] or start != self._fast.rest_plan[fc.L_T0]:
+            self._keep_check(t, e, human, q, o, r_sz, s_r)
+            return None
+        f = self._fast
+        f.n_cycles += 1
+        f.n_resumes += 1
+        self._record_call(t, q)
+        self._keep_call_check(o, e, start, law, r_sz, s_r, False)
+        self.state = State.RESUMING
+        self.law = law
+        self.reason = NO_REASON
+        self._clear_since = math.nan
+        cmd = Command(*self.path.joint_reference(g, gd, gdd), g)  # (_command's)
+        if self._tracking is not None:
+            cmd = self._monitor_robot(t, cmd, q, True)
+        self._last_command_q = cmd.q
+        self._last_command_gamma = cmd.gamma
+        return SupervisorOutput(cmd, self._diagnostics(t, True))
 
     def _checked_output(self, t: float, state: State, o: list, e: ScheduledStop, start: float, law, cmd: Command,
-                        r_sz, s_r, danger: bool) -> SupervisorOutput:
+                        r_sz, s_r, danger: bool, figures: tuple[bool, str]) -> SupervisorOutput:
         """The output of a compiled cycle that checked (``o``) the planned stop ``e`` of ``law``
         (started at ``start``), recorded as :meth:`_scheduled_check` and :meth:`_update` record
         theirs: the counters, the check as :class:`_Check`'s fields (built only if a Python cycle
         reads it, :attr:`_last`) and the command."""
-        p = e.plan
-        v, s_h, margin, dist = o[fc.V], o[fc.S_H], o[fc.MARGIN], o[fc.DIST]
-        self._count_check(p, v)
-        pair = (int(o[fc.K]), int(o[fc.J]))
-        self._last_c = None
-        self._last_fast = (e, start, p.t_s, r_sz, s_h, margin, dist, pair, danger, p.flagged, 0.0, law, NO_REASON,
-                           None, p.fallback, p.t_solver, s_r, v, o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note,
-                           p.verified, p.verify_added, e.kept_braking)
+        c = self._keep_call_check(o, e, start, law, r_sz, s_r, danger)
         self._last_command_q = cmd.q
         self._last_command_gamma = cmd.gamma
-        reason, f = self.reason, self._fast
-        return SupervisorOutput(cmd, Diagnostics(t, state, p.t_s, r_sz, s_h, margin, dist, pair, danger, f.flagged,
-                                                 0.0, True, self.human_speed, f.fallback_kind, "", reason.cause,
+        reason = self.reason
+        return SupervisorOutput(cmd, Diagnostics(t, state, c[2], r_sz, c[4], c[5], c[6], c[7], danger, figures[0],
+                                                 0.0, True, self.human_speed, figures[1], "", reason.cause,
                                                  reason.detail))
+
+    def _keep_call_check(self, o: list, e: ScheduledStop, start: float, law, r_sz, s_r, danger: bool) -> tuple:
+        """Count and keep the check a compiled call made (``o``) of the planned stop ``e`` of
+        ``law`` (started at ``start``), as :meth:`_scheduled_check` does its own: as
+        :class:`_Check`'s fields after the stop's planned form and start (built only if a Python
+        cycle reads it, :attr:`_last`). Returns those fields."""
+        p = e.plan
+        v = o[fc.V]
+        self._count_check(p, v)
+        self._last_c = None
+        c = self._last_fast = (e, start, p.t_s, r_sz, o[fc.S_H], o[fc.MARGIN], o[fc.DIST], (int(o[fc.K]), int(o[fc.J])),
+                               danger, p.flagged, 0.0, law, NO_REASON, None, p.fallback, p.t_solver, s_r, v,
+                               o[fc.AGE], o[fc.NOISE_MARGIN], self._v_note, p.verified, p.verify_added, e.kept_braking)
+        return c
+
+    def _record_call(self, t: float, q: np.ndarray) -> None:
+        """What a cycle finished after a compiled call records as :meth:`_update` would: its time,
+        the measured q (the joint-speed history) and the person's speed as the call found it."""
+        self._last_t = t
+        if self._rest is not None:
+            self._prev_q, self._prev_q_t = q, t
+        self._crowd = None
+        self._take_speed(self._solo)
 
     def _count_check(self, p: PlannedStop, v: float) -> None:
         """Count a check of the planned stop ``p`` whose S_h took the speed ``v``, and carry its
@@ -937,7 +1025,7 @@ class Supervisor:
         if o[fc.OBSERVED]:
             _record_speed(o, mon, solo, stamp)
         status = int(o[fc.STATUS])
-        if status != ORDINARY:
+        if status != ORDINARY and status != fc.DANGER and status != fc.AT_REST:  # (those: the caller counts)
             f.n_python[status] += 1
         if status != fc.ROBOT_STATE:
             self._robot_ok = (q, qd)
@@ -1275,6 +1363,7 @@ class Supervisor:
         if self._ahead is not None:
             self._ahead.drop()  # the law ends with this stop
         self.stops.append(chk.stop)
+        self._rest_step = 0
         self.n_stops += 1
         if chk.fallback is not None or kept:
             self.fallback_stops.append(chk.stop)
@@ -1513,8 +1602,21 @@ class Supervisor:
         sch = a.use(self._ahead_law0)
         u = t - start
         j = sch.index_for(u, self._eps)
-        if self._refilled != (t, j):  # (else the fast path's attempt at this cycle asked already)
+        chk = self._schedule_check(t, law, human, q_measured, sch, j, u, start)
+        if not chk.danger and self._refilled != (t, j):
+            # After the check: a cycle that commits to a stop ends the law, and its schedule.
             a.refill(j)
+        return chk
+
+    def _schedule_check(self, t: float, law: TimingLaw, human: HumanObservation | None,
+                        q_measured: np.ndarray | None, sch, j: int, u: float, start: float) -> _Check:
+        """:meth:`_ahead_check` with the stop of index ``j`` of the law's schedule ``sch``, at law
+        time ``u``: the schedule is refilled first only at rest or when that stop is missing."""
+        a = self._ahead
+        if (self.state is State.STOPPED or j not in sch.entries) and self._refilled != (t, j):
+            # (else the fast path's attempt at this cycle asked already)
+            a.refill(j)
+            self._refilled = (t, j)
         e = sch.entries.get(j)
         if self.state is State.STOPPED and not sch.ready_through(a.ahead):
             # At rest nothing is executed: the robot waits for the stops of its first cycles.

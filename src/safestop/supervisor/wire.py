@@ -31,6 +31,7 @@ import numpy as np
 from safestop.supervisor.causes import NO_REASON, StopCause
 from safestop.supervisor.planning import PlannedStop
 from safestop.supervisor.stop_schedule import ScheduledStop
+from safestop.timing.laws import NominalLaw, ResumeLaw
 
 
 def shared_table(shared: tuple) -> tuple:
@@ -207,9 +208,30 @@ _TAG_JOBS = b"J"
 _JOB = struct.Struct("<qqd")
 
 
+# A batch whose first job brings a nominal or resume law: the tag, the law (its kind, then t0 or
+# t_start, gamma0, rate and blend, 0 for a nominal law), then the jobs as above.
+_TAG_LAW_JOBS = b"L"
+_LAW = struct.Struct("<qdddd")
+_NOMINAL, _RESUME = 0, 1
+
+
 def encode_jobs(jobs: list[tuple[int, int, float, object]]) -> bytes:
-    """A batch of (generation, index, brake_time, law or None) jobs as bytes (pickled when a
-    law comes with them)."""
+    """A batch of (generation, index, brake_time, law or None) jobs as bytes: numbers, and a
+    nominal or resume law with the first job as numbers too (pickling one cost the cycle that
+    sends a new law 50-100 us); pickled when any other law comes with them."""
+    rest = jobs[1:]
+    if jobs and not any(law is not None for *_, law in rest):
+        law = jobs[0][3]
+        if law is None:
+            return _TAG_JOBS + b"".join(_JOB.pack(g, j, b) for g, j, b, _ in jobs)
+        if type(law) is NominalLaw:
+            head = _LAW.pack(_NOMINAL, law.t0, law.gamma0, law.rate, 0.0)
+        elif type(law) is ResumeLaw:
+            head = _LAW.pack(_RESUME, law.t_start, law.gamma0, law.rate, law.blend)
+        else:
+            head = None
+        if head is not None:
+            return _TAG_LAW_JOBS + head + b"".join(_JOB.pack(g, j, b) for g, j, b, _ in jobs)
     if any(law is not None for *_, law in jobs):
         return pickle.dumps(jobs, pickle.HIGHEST_PROTOCOL)
     return _TAG_JOBS + b"".join(_JOB.pack(g, j, b) for g, j, b, _ in jobs)
@@ -233,6 +255,12 @@ def decode_message(data: bytes):
         return [(g, j, b, None) for g, j, b in _JOB.iter_unpack(memoryview(data)[1:])]
     if tag == _TAG_CANCEL:
         return _GENERATION.unpack_from(data, 1)[0]
+    if tag == _TAG_LAW_JOBS:
+        kind, t0, g0, rate, blend = _LAW.unpack_from(data, 1)
+        law = NominalLaw(t0, g0, rate) if kind == _NOMINAL else ResumeLaw(t0, g0, rate, blend)
+        jobs = [(g, j, b, None) for g, j, b in _JOB.iter_unpack(memoryview(data)[1 + _LAW.size:])]
+        jobs[0] = (*jobs[0][:3], law)
+        return jobs
     return pickle.loads(data)
 
 
