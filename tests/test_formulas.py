@@ -12,7 +12,7 @@ import math
 import struct
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from safestop.numba_support import optional_njit, plain
@@ -96,6 +96,8 @@ steps = st.integers(1, 8).flatmap(lambda n: st.tuples(
 
 @settings(max_examples=300, deadline=None)
 @given(steps, x, st.one_of(st.floats(-0.5, 1.5), st.just(math.nan), st.just(0.0), st.just(1.0)))
+# A speed of -0.0 at the start (found by CI): np.maximum(-0.0, 0.0) is +0.0.
+@example(([0.03125] * 5, [0.0] * 5, [-0.0] + [0.0] * 4, [-1.0] + [0.0] * 4, [0.0] * 5), 0.0, 0.0)
 def test_the_time_optimal_stop_is_the_same_compiled_in_python_and_dense(profile, t_start, u):
     """The stop's per-cycle state (one formula, compiled and in Python) and its dense numpy form
     (np.searchsorted: an independent search of the step) give the same doubles."""

@@ -289,7 +289,7 @@ def time_optimal_state(steps, t_start, t_s, t):
     s, x, a, j = steps[1, k], steps[2, k], steps[3, k], steps[4, k]
     g = s + r * (x + r * (0.5 * a + r * j / 6.0))
     gd = x + r * (a + 0.5 * j * r)
-    if gd < 0.0:  # (np.maximum(gd, 0.0): a NaN and -0.0 stay)
+    if gd <= 0.0:  # (a NaN stays; -0.0 becomes 0.0, as in the dense form)
         gd = 0.0
     gdd = a + j * r
     return g, 0.0 if tau >= t_s else gd, 0.0 if t > t_start + t_s else gdd
@@ -319,7 +319,9 @@ class TimeOptimalStop(Stop):
         r = tau - self._t[k]
         a, j = self._a[k], self._j[k]
         g = self._s[k] + r * (self._x[k] + r * (0.5 * a + r * j / 6.0))
-        gd = np.maximum(self._x[k] + r * (a + 0.5 * j * r), 0.0)
+        gd = self._x[k] + r * (a + 0.5 * j * r)
+        # Not np.maximum: the sign of the zero it returns for -0.0 is not documented.
+        gd = np.where(gd <= 0.0, 0.0, gd)
         gdd = a + j * r
         after = np.asarray(t, dtype=float) > self.t_start + self.t_s
         return g, np.where(tau >= self.t_s, 0.0, gd), np.where(after, 0.0, gdd)
