@@ -183,6 +183,22 @@ def test_the_window_holds_only_the_last_window_seconds_of_samples():
     assert mon.samples <= 0.1 * 100 + 1
 
 
+@pytest.mark.parametrize("sized", [(1,), (2,), (1, 2)])
+def test_a_window_sized_before_its_samples_gives_the_same_estimates(sized):
+    """The compiled cycle sizes the window for the person's SSLs before its first sample
+    (``size_for``), where ``update`` would size it: any sizing of an empty window, even for
+    another number of SSLs, leaves every estimate and noise figure as without it."""
+    person = _walker(lambda t: np.where(t < 0.3, 1.0, 2.0))
+    plain, ahead = HumanSpeedMonitor(window=0.1, period=DT), HumanSpeedMonitor(window=0.1, period=DT)
+    for m in sized:
+        ahead.size_for(m)
+        assert math.isnan(ahead.estimate()) and math.isnan(ahead.noise()) and ahead.samples == 0
+    for k in range(600):
+        a, b = person(k * DT)
+        assert repr((plain.update(a, b, k * DT), plain.noise())) == repr((ahead.update(a, b, k * DT), ahead.noise()))
+    assert plain.samples == ahead.samples > 0
+
+
 def test_losing_the_person_while_stopped_resets_the_speed_window(panda, path_dynamics):
     """After a 0.5 s loss while stopped, the first observation has no estimate: S_h uses the
     monitored maximum (the documented worst case after a loss), not a speed from stale

@@ -333,6 +333,68 @@ def test_with_the_planning_process_the_moving_cycles_run_compiled(world):
         sup.close()
 
 
+def test_the_first_call_of_a_run_is_compiled_and_gives_the_python_cycles_results(world):
+    # A run starts at rest with an empty speed window: the call sizes the window and takes the
+    # first sample itself (it used to leave the first cycle, cold, to Python).
+    for approach in ("path_consistent", "quintic"):
+        pair = _pair(world, "panda", approach, 0)
+        try:
+            _drive(pair, world[2], 1)
+            assert pair[0].n_fast_cycles == 1 and pair[1].n_fast_cycles == 0
+            _drive(pair, world[2], 50)  # (and the cycles after it, the same again from the start)
+        finally:
+            for s in pair:
+                s.close()
+
+
+class _Far:
+    """A person far from the robot: a run without stops, to the end of its path."""
+
+    def ssls(self, t):
+        a = np.array([[8.0, 8.0, 0.9], [8.0, 8.0, 1.55]])
+        return type("SSLs", (), {"a": a, "b": a + [0.0, 0.0, 0.5], "radius": np.array([0.2, 0.12])})
+
+
+def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypatch):
+    # With the planning process, a planned stop is unpickled when first read. The cycle that
+    # reaches the end runs in Python and reports the last check, with its stop: the cycles
+    # before it read that stop already, so that this cycle does not pay for it.
+    import time
+
+    from safestop.factory import make_constraints, make_supervisor
+    from safestop.robot.bundled import load_robot
+    from safestop.supervisor import wire
+
+    cfg, make_generator, _ = world
+    model = load_robot("panda")
+    path = make_generator(cfg, model).sample(0).path
+    sup = make_supervisor(model, path, make_constraints(cfg, model, "paper"), config=cfg, worker="process")
+    calls = []
+    real = wire.loads
+    monkeypatch.setattr(wire, "loads", lambda *a: calls.append(1) or real(*a))
+    try:
+        q = np.asarray(path.q(0.0), dtype=float)
+        person = _Far()
+        t0 = time.perf_counter()
+        for k in range(12000):  # (t_n = 10 s)
+            t = k * PERIOD
+            h = person.ssls(t)
+            n_before = len(calls)
+            out = sup.update(t, HumanObservation(h.a, h.b, h.radius, t), q)
+            q = out.command.q
+            if out.diagnostics.state is State.DONE:
+                break
+            assert out.diagnostics.cause is StopCause.NONE, out.diagnostics
+            time.sleep(max(t0 + (k + 1) * PERIOD - time.perf_counter(), 0.0))
+        assert out.diagnostics.state is State.DONE
+        assert len(calls) == n_before, "the cycle that reached the end unpickled a stop"
+        assert calls  # (the process worker's stops do come pickled)
+        assert np.array_equal(out.command.q, path.q(1.0)) and np.array_equal(out.command.qd, np.zeros(model.nq))
+        assert sup.n_fast_cycles > 0.9 * k
+    finally:
+        sup.close()
+
+
 # --- deny by default ------------------------------------------------------------------------
 def test_every_field_of_the_settings_is_classified_for_the_fast_path():
     for cls in (SupervisorSettings, SeparationParameters):

@@ -618,11 +618,17 @@ class FastCycle:
     def takes(self, m: int, mon) -> bool:
         """Whether the calls take ``m`` human SSLs and the speed window ``mon`` (None: none), their
         arguments built again (:meth:`arguments`) if either changed. The window's arrays change
-        only with its ``_buf_p``, which is tested by identity: most cycles make two comparisons."""
+        only with its ``_buf_p``, which is tested by identity: most cycles make two comparisons.
+        A window without the arrays of ``m`` SSLs (before its first sample, or after the person's
+        SSLs changed in number) gets them here, emptied (``HumanSpeedMonitor.size_for``), as
+        its ``update`` would before the sample the call then takes: so the first call of a run
+        is compiled too. The caller makes the call right after."""
         if m == self._m and (mon is None or mon._buf_p is self._window[1]):
             return True
-        if m == 0 or (mon is not None and (mon._buf_p is None or mon._buf_p.shape[1] != 2 * m)):
+        if m == 0:
             return False
+        if mon is not None:
+            mon.size_for(m)
         self.arguments(m, mon)
         return True
 

@@ -276,15 +276,23 @@ class HumanSpeedMonitor:
         self._st[0] = 0.0
         self._st[3] = 0.0
 
+    def size_for(self, m: int) -> None:
+        """Give the window the arrays of ``m`` SSLs (2 m points), emptied, unless it has them.
+
+        :meth:`update` does this before a sample; the compiled cycle asks for it before its
+        first call, which then takes the first sample itself. An empty window of any size has
+        no estimate, so sizing it changes nothing that :meth:`estimate` or :meth:`noise` says."""
+        p = 2 * m
+        if self._buf_p is None or self._buf_p.shape[1] != p:
+            self._buf_p = np.zeros((self.capacity, p, 3))
+            self._sums = np.zeros((p + 1, 3, 3))
+            self._xref = np.zeros((p, 3))
+            self._st[0] = 0.0
+
     def update(self, a: np.ndarray, b: np.ndarray, stamp: float) -> float:
         """Add an observation (axes a, b (m, 3), its stamp); returns the estimate [m/s] or NaN."""
         if stamp > self._last_stamp:
-            m = 2 * a.shape[0]
-            if self._buf_p is None or self._buf_p.shape[1] != m:
-                self._buf_p = np.zeros((self.capacity, m, 3))
-                self._sums = np.zeros((m + 1, 3, 3))
-                self._xref = np.zeros((m, 3))
-                self._st[0] = 0.0
+            self.size_for(a.shape[0])
             speed, noise, event = _step(self._buf_t, self._buf_p, self._sums, self._xref, self._st, float(stamp),
                                         a, b, self.gate, float(self.max_outliers), self.window)
             if event == 1:

@@ -76,6 +76,10 @@ _REACTING, _STOPPING, _STOPPED = State.REACTING, State.STOPPING, State.STOPPED
 #: The margin shrinks by a few millimetres per cycle at the people's speeds, so a decision is
 #: tens of cycles away; above it most planned stops are never read.
 PREPARE_MARGIN = 0.1
+#: Within this many cycles of the path's end at the nominal rate, an ordinary cycle reads its
+#: planned stop too: the cycle that reaches the end (a Python one) reports the last check, with
+#: its stop, and would otherwise unpickle it.
+PREPARE_END_CYCLES = 20
 
 
 def _record_speed(o: list, mon: HumanSpeedMonitor, solo: PersonSpeed, stamp: float) -> None:
@@ -414,6 +418,9 @@ class Supervisor:
             self.state = State.STOPPED
             self.law = HoldLaw(gamma0)
             self._rest_q = np.array(self.path.q(gamma0), dtype=float)
+        # Where the robot rests when done (the cycle that gets there does not evaluate the path).
+        self._end_q = np.array(self.path.q(1.0), dtype=float)
+        self._end_near = cycle.END_OF_PATH - PREPARE_END_CYCLES * self.settings.period * self.settings.nominal_rate
         self._data = self.robot.create_data()
         self._chain = default_chain(self.robot)
         #: Plans the stop of a check made in this cycle (the paper's behaviour, and the study).
@@ -455,6 +462,9 @@ class Supervisor:
             self.fast_cycle_refusal = fast_refusal(self, Supervisor)
             if not self.fast_cycle_refusal:
                 self._fast = FastCycle(self)
+                if self.state is State.STOPPED and self._ahead is not None:
+                    # The first call's check at rest, written now (its stops were primed).
+                    self._set_rest(self._ahead.schedule, self._resume_at_zero)
 
     @property
     def chain(self):
@@ -781,9 +791,10 @@ class Supervisor:
         self._record_call(t, q)
         out = self._checked_output(t, state, o, e, f.start, law, Command(cq, cqd, cqdd, o[fc.G]), r_sz, s_r, False,
                                    f.figures)
-        if o[fc.MARGIN] < PREPARE_MARGIN:
-            # A decision may be near: the stops it would take (this instant's, or the next one's
-            # when the instant advances) are read, so unpickled, now rather than in that cycle.
+        if o[fc.MARGIN] < PREPARE_MARGIN or o[fc.G] >= self._end_near:
+            # A decision (or the path's end) may be near: the stops it would take (this
+            # instant's, or the next one's when the instant advances) are read, so unpickled,
+            # now rather than in that cycle.
             e.plan.stop  # noqa: B018
             nxt = sch.entries.get(j + 1)
             if nxt is not None and nxt.plan is not None:
@@ -1707,7 +1718,7 @@ class Supervisor:
     def _enter_done(self) -> None:
         self.state = State.DONE
         self.law = HoldLaw(1.0)
-        self._rest_q = self.path.q(1.0)
+        self._rest_q = self._end_q.copy()  # (its own array, as every rest configuration)
         self._rest_gamma = 1.0
 
     def _command(self, t: float) -> Command:
