@@ -10,8 +10,10 @@ Each combination runs :func:`safestop.soak.latency.measure` (paced on the wall c
 walking person, ideal tracking, seed 0 then the next paths), and the script prints one Markdown
 table: the wall-clock median, p99, p99.9 and maximum of a call, the maximum of the calling
 thread's CPU time (the supervisor's own computation), and the calls over the period (1 ms), over
-the budget (0.5 ms, wall and own), the stops and the stops planned too late. The variants of one
-run are interleaved combination by combination, so the machine's speed phases hit them alike.
+the budget (0.5 ms, wall and own), the stops and the stops planned too late; then the kinds of
+call (state before and after, compiled or in Python, a run's first call) with the largest own
+time (``--kinds``), which says where the tail is. The variants of one run are interleaved
+combination by combination, so the machine's speed phases hit them alike.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from safestop.soak.latency import measure, table  # noqa: E402
+from safestop.soak.latency import kinds_table, measure, table  # noqa: E402
 
 
 def main() -> None:
@@ -39,6 +41,8 @@ def main() -> None:
     ap.add_argument("--fast-cycle", nargs="+", default=["on"], choices=["on", "off"],
                     help="the supervisor's compiled ordinary cycle (on: the default; off: every cycle in Python)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
+    ap.add_argument("--kinds", type=int, default=8,
+                    help="then the kinds of call with the largest own time, this many (default 8; 0: none)")
     args = ap.parse_args()
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"bench_latency: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
@@ -63,6 +67,9 @@ def main() -> None:
     print(f"\n{len(results)} combinations in {time.perf_counter() - t0:.0f} s; load {load[0]:.2f} at the end\n")
     variants = len(args.gc_modes) > 1 or len(args.workers) > 1 or len(args.fast_cycle) > 1
     print(table(results) if not variants else _variant_table(results))
+    if args.kinds > 0:
+        print(f"\nThe {args.kinds} kinds of call with the largest own time, the combinations pooled:\n")
+        print(kinds_table(results, args.kinds))
 
 
 def _variant_table(results) -> str:

@@ -292,12 +292,14 @@ def cmd_latency(args) -> int:
     from pathlib import Path
 
     from safestop.robot.bundled import BUNDLED
-    from safestop.soak.latency import measure, table
+    from safestop.soak.latency import kinds_table, measure, table
     from safestop.stops.constraints import CONSTRAINT_SET_NAMES
     from safestop.stops.planners import approach_name
 
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise SystemExit(f"safestop latency: --seconds must be a positive number, got {args.seconds}")
+    if args.kinds < 0:
+        raise SystemExit(f"safestop latency: --kinds must be 0 or more, got {args.kinds}")
     for r in args.robot:
         if r not in BUNDLED and not Path(r).is_file():
             raise SystemExit(f"safestop latency: --robot: {r!r} is neither a bundled robot ({', '.join(BUNDLED)}) "
@@ -322,6 +324,9 @@ def cmd_latency(args) -> int:
                       f"{res.budget_us:.0f} us budget, {res.over_period} over the period", flush=True)
     print()
     print(table(results))
+    if args.kinds:
+        print(f"\nThe {args.kinds} kinds of call with the largest own time:\n")
+        print(kinds_table(results, args.kinds))
     if args.json:
         with open(args.json, "w") as f:
             json.dump([x.as_dict() for x in results], f, indent=1)
@@ -439,6 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the garbage collector during the loop (default freeze: gc.freeze() after set-up)")
     la.add_argument("--worker", default="process", choices=["process", "thread"], help="who plans the stops ahead")
     la.add_argument("--no-pace", action="store_true", help="call back to back instead of once per period")
+    la.add_argument("--kinds", type=int, default=8,
+                    help="then the kinds of call with the largest own time, this many (default 8; 0: none)")
     la.add_argument("--json", help="also write the results to this JSON file")
     la.set_defaults(func=cmd_latency)
 

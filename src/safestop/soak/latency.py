@@ -9,7 +9,9 @@ when a path is done the next one starts with a new supervisor, built outside the
 Each call is timed twice: on the wall clock (what the loop waits for, scheduling noise of the
 machine included) and on the calling thread's CPU clock (the supervisor's own computation).
 The summary gives the median, p99, p99.9 and maximum of both, and the calls over the period and
-over the budget.
+over the budget; per kind of call (its state before and after, whether it ran compiled, whether
+it was a run's first), the own time's median, p99 and maximum (:func:`kinds_table`), which says
+where the tail is.
 """
 
 from __future__ import annotations
@@ -57,6 +59,9 @@ class LatencyResult:
     fast_cycle: bool = True
     fast_calls: int = 0
     fast_median: float = math.nan
+    #: Per kind of call (:func:`call_kind`), slowest first in own time: dicts of ``kind``,
+    #: ``calls``, ``own_median``, ``own_p99``, ``own_max`` and ``own_over_budget``.
+    kinds: tuple = ()
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -64,6 +69,27 @@ class LatencyResult:
 
 def _percentiles(us: np.ndarray) -> tuple[float, float, float, float]:
     return (float(np.median(us)), float(np.percentile(us, 99)), float(np.percentile(us, 99.9)), float(us.max()))
+
+
+def call_kind(before: str, after: str, compiled: bool, first: bool) -> str:
+    """The name of a kind of call: its state before and after (one name when it stays), then
+    whether it was a run's first call and whether it ran in Python."""
+    name = before if before == after else f"{before} -> {after}"
+    return name + (", first call" if first else "") + ("" if compiled else ", Python")
+
+
+def _kinds(own: np.ndarray, before: np.ndarray, after: np.ndarray, compiled: np.ndarray, first: np.ndarray,
+           states: list[str], budget_us: float) -> tuple:
+    code = ((before.astype(np.int64) * len(states) + after) * 2 + compiled) * 2 + first
+    rows = []
+    for c in np.unique(code):
+        x = own[code == c]
+        c = int(c)
+        b, rest = divmod(c >> 2, len(states))
+        rows.append({"kind": call_kind(states[b], states[rest], bool(c & 2), bool(c & 1)), "calls": int(x.size),
+                     "own_median": float(np.median(x)), "own_p99": float(np.percentile(x, 99)),
+                     "own_max": float(x.max()), "own_over_budget": int(np.count_nonzero(x > budget_us))})
+    return tuple(sorted(rows, key=lambda r: -r["own_max"]))
 
 
 def measure(robot: str = "panda", approach: str = "path_consistent", constraints: str = "paper", *,
@@ -94,7 +120,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     from safestop.config import default_config
     from safestop.factory import make_constraints, make_generator, make_human, make_supervisor
     from safestop.robot.bundled import load_robot
-    from safestop.supervisor import HumanObservation
+    from safestop.supervisor import HumanObservation, State
 
     if gc_mode not in GC_MODES:
         raise ValueError(f"gc_mode must be one of {GC_MODES}, got {gc_mode!r}")
@@ -110,6 +136,10 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     wall = np.empty(n_per_seed * len(seeds))
     own = np.empty_like(wall)
     compiled = np.zeros(wall.shape, dtype=bool)
+    states = [s.value for s in State]
+    index = {s: k for k, s in enumerate(State)}
+    before, after = np.zeros(wall.shape, dtype=np.int8), np.zeros(wall.shape, dtype=np.int8)
+    first = np.zeros(wall.shape, dtype=bool)
     stops = late = done = 0
     budget = None
     k_all = 0
@@ -134,11 +164,13 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     h = human.ssls(t)
                     obs = HumanObservation(h.a, h.b, h.radius, t)
                     n_fast = sup.n_fast_cycles
+                    s0 = sup.state
                     c0, p0 = clock(), cpu()
                     out = sup.update(t, obs, q)
                     p1, c1 = cpu(), clock()
                     wall[k_all], own[k_all] = (c1 - c0) / 1e3, (p1 - p0) / 1e3
                     compiled[k_all] = sup.n_fast_cycles > n_fast
+                    before[k_all], after[k_all], first[k_all] = index[s0], index[out.diagnostics.state], k == 0
                     k_all += 1
                     k += 1
                     q = out.command.q
@@ -161,10 +193,11 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     wall, own, compiled = wall[:k_all], own[:k_all], compiled[:k_all]
     fast_median = float(np.median(wall[compiled])) if compiled.any() else math.nan
     b_us = budget * 1e6
+    kinds = _kinds(own, before[:k_all], after[:k_all], compiled, first[:k_all], states, b_us)
     return LatencyResult(robot, approach, constraints, tuple(seeds), seconds, int(k_all), *_percentiles(wall),
                          *_percentiles(own), int(np.count_nonzero(wall > period * 1e6)),
                          int(np.count_nonzero(wall > b_us)), int(np.count_nonzero(own > b_us)), b_us, stops, late,
-                         done, gc_mode, worker, fast_cycle, int(np.count_nonzero(compiled)), fast_median)
+                         done, gc_mode, worker, fast_cycle, int(np.count_nonzero(compiled)), fast_median, kinds)
 
 
 def table(results: list[LatencyResult]) -> str:
@@ -177,4 +210,25 @@ def table(results: list[LatencyResult]) -> str:
     return "\n".join([head, *rows])
 
 
-__all__ = ["GC_MODES", "LatencyResult", "measure", "table"]
+def kinds_table(results: list[LatencyResult], top: int = 8) -> str:
+    """A Markdown table of the ``top`` kinds of call with the largest own time over ``results``
+    (the combinations pooled: calls and calls over the budget summed, the range of the
+    combinations' medians and p99s, the largest maximum)."""
+    pooled: dict[str, list[dict]] = {}
+    for r in results:
+        for row in r.kinds:
+            pooled.setdefault(row["kind"], []).append(row)
+    rows = sorted(pooled.items(), key=lambda kv: -max(x["own_max"] for x in kv[1]))[:top]
+
+    def span(xs: list[float]) -> str:
+        lo, hi = min(xs), max(xs)
+        return f"{lo:.0f}" if round(lo) == round(hi) else f"{lo:.0f}-{hi:.0f}"
+
+    head = ("| kind of call | calls | own median | own p99 | own max | own > budget |\n" + "|---" * 6 + "|")
+    body = [f"| {kind} | {sum(x['calls'] for x in xs)} | {span([x['own_median'] for x in xs])} "
+            f"| {span([x['own_p99'] for x in xs])} | {max(x['own_max'] for x in xs):.0f} "
+            f"| {sum(x['own_over_budget'] for x in xs)} |" for kind, xs in rows]
+    return "\n".join([head, *body])
+
+
+__all__ = ["GC_MODES", "LatencyResult", "call_kind", "kinds_table", "measure", "table"]
