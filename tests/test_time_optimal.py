@@ -191,3 +191,38 @@ def test_the_stop_at_one_time_is_its_dense_state_to_the_bit(path_dynamics, gamma
     jq, jqd, jqdd = stop.joint_state(t)
     # (state_at and joint_state evaluate the path by two forms of one formula: to round-off)
     np.testing.assert_allclose(np.stack([q, qd, qdd]), np.stack([jq[0], jqd[0], jqdd[0]]), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("gamma", [0.20223489341467446, 0.4016870828324316, 0.6011906337887594])
+def test_braking_that_reaches_rest_near_a_waypoint_meets_the_limits_at_rest(gamma):
+    """Near a waypoint (q' -> 0: the segments are rest-to-rest quintics) the plain law brakes
+    from the nominal speed in one step shorter than dt. Its end is at rest, where the limits
+    differ from those at its start by more than the law's tolerance: the law must meet them
+    there too. These states, on the Panda with ``franka``, are ones at which the supervisor
+    found the law 2.4-2.6 % over a joint acceleration limit and made a fail-safe stop. Checked
+    independently: the joint acceleration q'(gamma_end) gamma_ddot and Pinocchio's torque at
+    rest against the limits."""
+    import pinocchio as pin
+
+    from safestop.config import default_config
+    from safestop.factory import make_generator
+    from safestop.robot.bundled import load_robot
+    from safestop.stops.time_optimal import PLAIN_TOLERANCE
+
+    cfg = default_config()
+    robot = load_robot("panda")
+    path = make_generator(cfg, robot).sample(0).path
+    pd = PathDynamics(robot, path)
+    cs = constraint_set("franka", robot)
+    p = TimeOptimalStopProblem(pd, cs, 0.0, gamma, 0.1, 0.0)
+    st = p.braking
+    assert p.fallback is None and st.t_s < 1e-3
+    assert p.violation(st.t_s) <= 0.0  # what the solver's answer is re-checked with
+    g_end = st._s[-1] + st._x[-1] * st._dt[-1] + 0.5 * st._a[-1] * st._dt[-1] ** 2
+    gdd_end = st._a[-1] + st._j[-1] * st._dt[-1]
+    q, dq = path.q(g_end), path.dq(g_end)
+    qdd = dq * gdd_end  # at rest: q'' gamma_dot^2 = 0
+    assert np.all(np.abs(qdd) <= cs.qdd_max * (1.0 + PLAIN_TOLERANCE))
+    data = robot.pin_model.createData()
+    tau = pin.rnea(robot.pin_model, data, q, np.zeros(robot.nq), qdd)
+    assert np.all(np.abs(tau) <= cs.tau_max * (1.0 + PLAIN_TOLERANCE))

@@ -217,6 +217,16 @@ def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_
                                     qddd_max)
                 if lp <= hp:
                     a = max(lo, lp)
+            elif lo < 0.0:
+                # The step reaches rest within dt: its end is at rest, where the x^2 terms of the
+                # limits vanish. Near a waypoint (q' -> 0) L at rest differs from L at the start
+                # by more than the law's tolerance (2.4-2.6 % in joint acceleration, Panda,
+                # ``franka``), so the end is predicted there; a deceleration it admits is kept.
+                sp = s + 0.5 * x * x / (-lo)
+                lp, hp, _ = _bounds(sp, 0.0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, bt,
+                                    qddd_max)
+                if lp <= hp and lp < 0.0:
+                    a = max(lo, lp)
             a0 = a
             a_end = a
             jerk = 0.0
