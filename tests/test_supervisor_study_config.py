@@ -2,7 +2,9 @@
 
 ``tests/data/study_baseline_3_seeds.json`` holds the rows of seeds 0-2, approaches (1) and (2),
 both constraint sets, computed with ``default_config()`` before the library got its safe
-supervisor defaults (fallback chain, verified stops, monitors, start at rest). The study
+supervisor defaults (fallback chain, verified stops, monitors, start at rest), but for the
+diagnostic t_s / t_s,opt columns, recomputed when the time-optimal law (their reference, not a
+stop the study executes) began to check its step at rest. The study
 configuration sets the paper's behaviour explicitly, so the same runs must give the same
 numbers. They run on the reference path (``simulation.cycle: reference``: every cycle through
 ``Supervisor.update``, Pinocchio's plant), the code the rows came from; the compiled cycle is
