@@ -112,7 +112,9 @@ def _same(a, b) -> bool:
 
 def test_the_panda_numbers_from_before_descriptions_are_those_the_study_rows_test_checks():
     """The numbers stored before robot descriptions existed (tests/data/panda_study_3seeds.json,
-    written by the code as it was) are, row for row and field for field, those that
+    written by the code as it was; its diagnostic t_s / t_s,opt columns since recomputed with
+    those of the baseline, when the time-optimal law began to check its step at rest) are, row
+    for row and field for field, those that
     tests/test_supervisor_study_config.py runs the default configuration (the bundled Panda's
     description, the reference path) against: seeds 0-2, approaches (1) and (2), both sets.
 
