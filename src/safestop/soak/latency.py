@@ -80,13 +80,12 @@ def call_kind(before: str, after: str, compiled: bool, first: bool) -> str:
 
 def _kinds(own: np.ndarray, before: np.ndarray, after: np.ndarray, compiled: np.ndarray, first: np.ndarray,
            states: list[str], budget_us: float) -> tuple:
-    code = ((before.astype(np.int64) * len(states) + after) * 2 + compiled) * 2 + first
+    keys, which = np.unique(np.stack([before, after, compiled, first], axis=1).astype(np.int64), axis=0,
+                            return_inverse=True)
     rows = []
-    for c in np.unique(code):
-        x = own[code == c]
-        c = int(c)
-        b, rest = divmod(c >> 2, len(states))
-        rows.append({"kind": call_kind(states[b], states[rest], bool(c & 2), bool(c & 1)), "calls": int(x.size),
+    for k, (b, a, c, f) in enumerate(keys):
+        x = own[which.ravel() == k]
+        rows.append({"kind": call_kind(states[b], states[a], bool(c), bool(f)), "calls": int(x.size),
                      "own_median": float(np.median(x)), "own_p99": float(np.percentile(x, 99)),
                      "own_max": float(x.max()), "own_over_budget": int(np.count_nonzero(x > budget_us))})
     return tuple(sorted(rows, key=lambda r: -r["own_max"]))
