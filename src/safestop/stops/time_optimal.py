@@ -209,23 +209,21 @@ def _brake(g0, x0, acc0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_
             if lo < 0.0:
                 dt = min(max(dv * x / (-lo), dt_min), 10.0 * dt_min)
             # Predict the end of the step with L at its start, then take the gentler of the two.
+            # A step that reaches rest within dt ends at rest, where the x^2 terms of the limits
+            # vanish: near a waypoint (q' -> 0) L there differs from L at the start by more than
+            # the law's tolerance (2.4-2.6 % in joint acceleration, Panda, ``franka``); of L at
+            # rest only a deceleration is kept.
             a = lo
             xp = x + lo * dt
-            if xp > 0.0:
-                sp = s + x * dt + 0.5 * lo * dt * dt
+            at_rest = not xp > 0.0
+            if not at_rest or lo < 0.0:
+                if at_rest:
+                    sp, xp = s + 0.5 * x * x / (-lo), 0.0
+                else:
+                    sp = s + x * dt + 0.5 * lo * dt * dt
                 lp, hp, _ = _bounds(sp, xp, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, bt,
                                     qddd_max)
-                if lp <= hp:
-                    a = max(lo, lp)
-            elif lo < 0.0:
-                # The step reaches rest within dt: its end is at rest, where the x^2 terms of the
-                # limits vanish. Near a waypoint (q' -> 0) L at rest differs from L at the start
-                # by more than the law's tolerance (2.4-2.6 % in joint acceleration, Panda,
-                # ``franka``), so the end is predicted there; a deceleration it admits is kept.
-                sp = s + 0.5 * x * x / (-lo)
-                lp, hp, _ = _bounds(sp, 0.0, h, A, B, C, DQ, DDQ, FV, FC, tau_max, qdd_max, tau_dot_max, bt,
-                                    qddd_max)
-                if lp <= hp and lp < 0.0:
+                if lp <= hp and (lp < 0.0 or not at_rest):
                     a = max(lo, lp)
             a0 = a
             a_end = a
