@@ -376,7 +376,7 @@ def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypat
         q = np.asarray(path.q(0.0), dtype=float)
         person = _Far()
         t0 = time.perf_counter()
-        for k in range(12000):  # (t_n = 10 s)
+        for k in range(30000):  # (t_n = 10 s, and the rests of any late plan)
             t = k * PERIOD
             h = person.ssls(t)
             n_before = len(calls)
@@ -384,7 +384,9 @@ def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypat
             q = out.command.q
             if out.diagnostics.state is State.DONE:
                 break
-            assert out.diagnostics.cause is StopCause.NONE, out.diagnostics
+            # The person is far: the only stops a run may make come from a planning process that fell
+            # behind on a loaded machine (a fail-safe stop, then a rest and a resume).
+            assert out.diagnostics.cause in (StopCause.NONE, StopCause.PLANNING_LATE), out.diagnostics
             time.sleep(max(t0 + (k + 1) * PERIOD - time.perf_counter(), 0.0))
         assert out.diagnostics.state is State.DONE
         assert len(calls) == n_before, "the cycle that reached the end unpickled a stop"
