@@ -5,6 +5,7 @@
     python benchmarks/bench_latency.py --gc-modes default freeze off --seconds 30   # the GC advice
     python benchmarks/bench_latency.py --workers process thread --seconds 30        # the worker
     python benchmarks/bench_latency.py --fast-cycle on off --seconds 20             # the compiled cycle
+    python benchmarks/bench_latency.py --floor 20                                   # and the machine's floor
 
 Each combination runs :func:`safestop.soak.latency.measure` (paced on the wall clock, the default
 walking person, ideal tracking, seed 0 then the next paths), and the script prints one Markdown
@@ -12,8 +13,10 @@ table: the wall-clock median, p99, p99.9 and maximum of a call, the maximum of t
 thread's CPU time (the supervisor's own computation), and the calls over the period (1 ms), over
 the budget (0.5 ms, wall and own), the stops and the stops planned too late; then the kinds of
 call (state before and after, compiled or in Python, a run's first call) with the largest own
-time (``--kinds``), which says where the tail is. The variants of one run are interleaved
-combination by combination, so the machine's speed phases hit them alike.
+time (``--kinds``), which says where the tail is. ``--floor US`` also times a fixed computation
+after every call (:mod:`safestop.soak.floor`): its calls over the budget are the machine's own.
+The variants of one run are interleaved combination by combination, so the machine's speed
+phases hit them alike.
 """
 
 from __future__ import annotations
@@ -43,6 +46,9 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--kinds", type=int, default=8,
                     help="then the kinds of call with the largest own time, this many (default 8; 0: none)")
+    ap.add_argument("--floor", type=float, default=None, metavar="US",
+                    help="also time the machine's noise floor after every call (safestop.soak.floor), sized to "
+                         "this many us of CPU time")
     args = ap.parse_args()
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"bench_latency: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
@@ -56,7 +62,8 @@ def main() -> None:
                     for worker in args.workers:
                         for fast in args.fast_cycle:
                             r = measure(robot, approach, cs, seconds=args.seconds, seeds=tuple(args.seeds),
-                                        gc_mode=gc_mode, worker=worker, fast_cycle=fast == "on")
+                                        gc_mode=gc_mode, worker=worker, fast_cycle=fast == "on",
+                                        floor_us=args.floor)
                             results.append(r)
                             print(f"  {robot} {approach} {cs} gc={gc_mode} worker={worker} fast={fast}: median "
                                   f"{r.median:.1f} us, p99.9 {r.p999:.0f} us, max {r.max:.0f} us, own max "

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from safestop.cli import main
-from safestop.soak.latency import call_kind, kinds_table, measure
+from safestop.soak.latency import call_kind, kinds_table, measure, table
 
 
 @pytest.fixture(scope="module")
@@ -82,3 +82,12 @@ def test_measure_names_a_bad_argument():
         measure(gc_mode="sometimes")
     with pytest.raises(ValueError, match="seconds must be a positive number, got 0"):
         measure(seconds=0)
+
+
+def test_the_noise_floor_is_timed_after_every_call_and_tabled():
+    r = measure("panda", "path_consistent", "paper", seconds=0.2, floor_us=10.0)
+    assert r.floor_calls == r.calls == 200
+    assert 0 < r.floor_median <= r.floor_max and 0 <= r.floor_over_budget <= r.calls
+    text = table([r])
+    assert "floor > budget" in text and f"| {r.floor_median:.1f} | {r.floor_over_budget} |" in text
+    assert "floor" not in table([measure("panda", "path_consistent", "paper", seconds=0.05)])

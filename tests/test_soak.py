@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from safestop.cli import main
 from safestop.config import default_config, parse_config
 from safestop.soak import Soak, rss_bytes, write_soak
 from safestop.soak import runner as soak_runner
+from safestop.soak.runner import run_soak
 
 # Under pytest-xdist's --dist loadgroup the module's tests share one worker, so that its
 # module-scoped fixtures (an eight-second soak) run once.
@@ -139,3 +141,64 @@ def test_tasks_started_at_rest_still_complete():
     res = Soak(parse_config(short_tasks()), seed=3, sample_every=2.0, start_at_rest=True).run(6.0 / 3600.0)
     assert res.summary["invariants"]["ok"], res.summary["first_violations"]
     assert res.summary["tasks_completed"] >= 1 and res.summary["start_at_rest"] is True
+
+
+def test_drift_of_a_quantity_that_the_first_quarter_never_measured_is_not_a_crash():
+    from safestop.soak.runner import drift_between_quarters
+
+    t = np.arange(1.0, 13.0)
+    zeros = drift_between_quarters(t, np.zeros(12))
+    assert zeros["drift_percent"] == 0.0
+    late = np.r_[np.zeros(6), np.ones(6)]
+    assert math.isnan(drift_between_quarters(t, late)["drift_percent"])
+    grown = drift_between_quarters(t, np.r_[np.full(6, 2.0), np.full(6, 3.0)])
+    assert grown["first_quarter"] == 2.0 and grown["last_quarter"] == 3.0
+    assert grown["drift_percent"] == pytest.approx(50.0)
+    unmeasured = drift_between_quarters(t, np.full(12, np.nan))
+    assert math.isnan(unmeasured["drift_percent"])
+
+
+@pytest.fixture(scope="module")
+def library_soak():
+    """The library's safe supervisor (stops planned ahead, in the cycle's worker), 20 s, the
+    machine's noise floor timed after each update, the collector off."""
+    return run_soak(hours=20 / 3600, supervisor="library", floor_us=10.0, gc_mode="off")
+
+
+def test_a_stop_planned_ahead_reacts_within_its_grid_lead_and_the_soak_holds(library_soak):
+    # A planned stop brakes at its instant on the planning grid: up to plan_spacing periods
+    # after t + t_r (docs/method.md). The soak's limit on the reacting state counts that lead.
+    s = library_soak.summary
+    assert s["stops"] >= 3
+    assert s["invariants"]["ok"], s["first_violations"]
+
+
+def test_the_noise_floor_is_timed_once_per_update_and_the_collector_is_restored(library_soak):
+    import gc
+
+    s = library_soak.summary
+    f = s["noise_floor_us"]
+    assert f["calls"] == s["cycles"] and f["target"] == 10.0
+    assert 0 < f["median"] <= f["p999"] <= f["max"] and f["over_budget"] >= 0
+    assert s["update_time_us"]["gc_mode"] == "off" and gc.isenabled()
+
+
+def test_the_noise_floor_is_sized_to_its_target():
+    from safestop.soak.floor import NoiseFloor
+
+    small, large = NoiseFloor(5.0), NoiseFloor(40.0)
+    assert large.repeats > 4 * small.repeats
+    assert 0 < small.own_seconds() and 0 < large.median_us
+    with pytest.raises(ValueError, match="target_us"):
+        NoiseFloor(0.0)
+
+
+@pytest.mark.parametrize("kwargs, field", [({"gc_mode": "sometimes"}, "gc_mode"), ({"floor_us": -1.0}, "floor_us")])
+def test_a_soak_with_a_bad_collector_or_floor_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        Soak(**kwargs)
+
+
+def test_soak_command_line_rejects_a_floor_that_is_not_positive(tmp_path):
+    with pytest.raises(SystemExit, match="--floor"):
+        main(["soak", "--hours", "0.001", "--floor", "0", "--out", str(tmp_path)])

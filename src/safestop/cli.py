@@ -300,6 +300,8 @@ def cmd_latency(args) -> int:
         raise SystemExit(f"safestop latency: --seconds must be a positive number, got {args.seconds}")
     if args.kinds < 0:
         raise SystemExit(f"safestop latency: --kinds must be 0 or more, got {args.kinds}")
+    if args.floor is not None and not (math.isfinite(args.floor) and args.floor > 0):
+        raise SystemExit(f"safestop latency: --floor must be a positive number of microseconds, got {args.floor}")
     for r in args.robot:
         if r not in BUNDLED and not Path(r).is_file():
             raise SystemExit(f"safestop latency: --robot: {r!r} is neither a bundled robot ({', '.join(BUNDLED)}) "
@@ -317,7 +319,7 @@ def cmd_latency(args) -> int:
         for a in approaches:
             for c in args.constraints:
                 res = measure(r, a, c, seconds=args.seconds, seeds=tuple(args.seeds), gc_mode=args.gc,
-                              worker=args.worker, pace=not args.no_pace)
+                              worker=args.worker, pace=not args.no_pace, floor_us=args.floor)
                 results.append(res)
                 print(f"{r} {a} {c}: median {res.median:.1f} us, p99.9 {res.p999:.1f} us, max {res.max:.0f} us "
                       f"(own max {res.own_max:.0f} us), {res.over_budget} calls over the "
@@ -446,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--no-pace", action="store_true", help="call back to back instead of once per period")
     la.add_argument("--kinds", type=int, default=8,
                     help="then the kinds of call with the largest own time, this many (default 8; 0: none)")
+    la.add_argument("--floor", type=float, default=None, metavar="US",
+                    help="also time the machine's noise floor after every call, a fixed computation sized to "
+                         "this many us of CPU time (about the calls' median, e.g. 20)")
     la.add_argument("--json", help="also write the results to this JSON file")
     la.set_defaults(func=cmd_latency)
 

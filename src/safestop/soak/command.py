@@ -24,6 +24,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--pace", action="store_true",
                    help="one cycle per period of the wall clock (real time), the stops planned ahead by a worker "
                         "process as in a control loop; the update's latency histogram is then the loop's")
+    p.add_argument("--gc", default="freeze", choices=["default", "freeze", "off"],
+                   help="the garbage collector during the loop (default freeze: gc.freeze() after set-up, "
+                        "as safestop latency and the README's control loop)")
+    p.add_argument("--floor", type=float, default=None, metavar="US",
+                   help="also time the machine's noise floor after every update, a fixed computation sized to "
+                        "this many us of CPU time (about the update's median, e.g. 20)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_soak)
     return p
@@ -47,13 +53,16 @@ def cmd_soak(args) -> int:
     if not (math.isfinite(args.sample_every) and args.sample_every >= cfg.supervisor.period):
         raise SystemExit(f"safestop soak: --sample-every must be at least one period "
                          f"({cfg.supervisor.period} s), got {args.sample_every}")
+    if args.floor is not None and not (math.isfinite(args.floor) and args.floor > 0):
+        raise SystemExit(f"safestop soak: --floor must be a positive number of microseconds, got {args.floor}")
     out = writable_dir(args.out)
 
     from safestop.soak.runner import run_soak
 
     res = run_soak(cfg, hours=args.hours, seed=args.seed, approach=approach, constraints=args.constraints,
                    solver=args.solver, sample_every=args.sample_every, out=out, progress=not args.no_progress,
-                   start_at_rest=args.start_at_rest, supervisor=args.supervisor, pace=args.pace)
+                   start_at_rest=args.start_at_rest, supervisor=args.supervisor, pace=args.pace,
+                   gc_mode=args.gc, floor_us=args.floor)
     s = res.summary
     m, c, v = s["memory"], s["cycle_time_us"], s["solve_time_us"]
     inv = {k: n for k, n in s["invariants"].items() if k != "ok"}
@@ -75,6 +84,11 @@ def cmd_soak(args) -> int:
           f"{u['p99']:.0f} us, p99.9 {u['p999']:.0f} us, max {u['max']:.0f} us; own CPU max {u['own_max']:.0f} us; "
           f"{u['over_budget']} calls over the {u['budget_us']:.0f} us budget ({u['own_over_budget']} in own CPU "
           f"time), {u['over_period']} over the period, {u['late_plans']} stops planned too late")
+    if "noise_floor_us" in s:
+        f = s["noise_floor_us"]
+        print(f"  the machine's noise floor ({f['target']:g} us of fixed work after each update): median "
+              f"{f['median']:.0f} us, max {f['max']:.0f} us, {f['over_budget']} of {f['calls']} calls over the "
+              f"budget in own CPU time")
     print("  invariants: " + ("all held" if s["invariants"]["ok"] else
                               "VIOLATED " + ", ".join(f"{k} {n}" for k, n in inv.items() if n)))
     print(f"  wrote {', '.join(str(p) for p in res.paths.values())}")

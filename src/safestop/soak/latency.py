@@ -16,15 +16,14 @@ where the tail is.
 
 from __future__ import annotations
 
-import gc
 import math
 import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-#: What the loop does about Python's garbage collector (docs/integration.md measures each).
-GC_MODES = ("default", "freeze", "off")
+from safestop.soak.collector import GC_MODES, check_gc_mode, collector
+from safestop.soak.floor import NoiseFloor
 
 
 @dataclass(frozen=True)
@@ -62,6 +61,12 @@ class LatencyResult:
     #: Per kind of call (:func:`call_kind`), slowest first in own time: dicts of ``kind``,
     #: ``calls``, ``own_median``, ``own_p99``, ``own_max`` and ``own_over_budget``.
     kinds: tuple = ()
+    #: The machine's noise floor (:mod:`safestop.soak.floor`), timed after every call when asked
+    #: for: its own time's median and maximum, and its calls over the budget (0 calls: not run).
+    floor_calls: int = 0
+    floor_median: float = math.nan
+    floor_max: float = math.nan
+    floor_over_budget: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -93,7 +98,8 @@ def _kinds(own: np.ndarray, before: np.ndarray, after: np.ndarray, compiled: np.
 
 def measure(robot: str = "panda", approach: str = "path_consistent", constraints: str = "paper", *,
             seconds: float = 15.0, seeds: tuple[int, ...] = (0,), gc_mode: str = "freeze",
-            worker: str = "process", pace: bool = True, fast_cycle: bool = True) -> LatencyResult:
+            worker: str = "process", pace: bool = True, fast_cycle: bool = True,
+            floor_us: float | None = None) -> LatencyResult:
     """Drive the safe supervisor for ``seconds`` of calls per seed and time every call.
 
     Parameters
@@ -115,14 +121,17 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
         Call once per period of the wall clock, as a control loop does (else back to back).
     fast_cycle
         Run the ordinary cycles compiled (the supervisor's default; False: every cycle in Python).
+    floor_us
+        Time the machine's noise floor after every call, sized to this much CPU time [us]
+        (:class:`~safestop.soak.floor.NoiseFloor`; None: not timed). Give about the calls'
+        median, so that both expose the same window to the machine.
     """
     from safestop.config import default_config
     from safestop.factory import make_constraints, make_generator, make_human, make_supervisor
     from safestop.robot.bundled import load_robot
     from safestop.supervisor import HumanObservation, State
 
-    if gc_mode not in GC_MODES:
-        raise ValueError(f"gc_mode must be one of {GC_MODES}, got {gc_mode!r}")
+    check_gc_mode(gc_mode)
     if not (math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be a positive number, got {seconds!r}")
     cfg = default_config()
@@ -134,6 +143,8 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     n_per_seed = int(round(seconds / period))
     wall = np.empty(n_per_seed * len(seeds))
     own = np.empty_like(wall)
+    noise = None if floor_us is None else NoiseFloor(floor_us)
+    floor = np.empty_like(wall) if noise is not None else np.empty(0)
     compiled = np.zeros(wall.shape, dtype=bool)
     states = [s.value for s in State]
     index = {s: k for k, s in enumerate(State)}
@@ -149,15 +160,10 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
             sup = make_supervisor(model, path, cs, approach=approach, config=cfg, worker=worker, fast_cycle=fast_cycle)
             budget = sup.settings.budget
             q = np.asarray(path.q(0.0), dtype=float)
-            gc.collect()
-            if gc_mode == "freeze":
-                gc.freeze()
-            elif gc_mode == "off":
-                gc.disable()
             t0 = time.perf_counter()
             clock, cpu = time.perf_counter_ns, time.thread_time_ns
             k = 0
-            try:
+            with collector(gc_mode):
                 while k < n_left:
                     t = k * period
                     h = human.ssls(t)
@@ -168,6 +174,8 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     out = sup.update(t, obs, q)
                     p1, c1 = cpu(), clock()
                     wall[k_all], own[k_all] = (c1 - c0) / 1e3, (p1 - p0) / 1e3
+                    if noise is not None:
+                        floor[k_all] = noise.own_seconds() * 1e6
                     compiled[k_all] = sup.n_fast_cycles > n_fast
                     before[k_all], after[k_all], first[k_all] = index[s0], index[out.diagnostics.state], k == 0
                     k_all += 1
@@ -179,11 +187,6 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
                     if pace:
                         while time.perf_counter() - t0 < k * period:
                             pass
-            finally:
-                if gc_mode == "off":
-                    gc.enable()
-                elif gc_mode == "freeze":
-                    gc.unfreeze()
             stops += sup.n_stops
             late += sup.n_late_plans
             sup.close()
@@ -193,19 +196,30 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     fast_median = float(np.median(wall[compiled])) if compiled.any() else math.nan
     b_us = budget * 1e6
     kinds = _kinds(own, before[:k_all], after[:k_all], compiled, first[:k_all], states, b_us)
+    floor = floor[:k_all]
+    floor_stats = (int(floor.size), float(np.median(floor)), float(floor.max()),
+                   int(np.count_nonzero(floor > b_us))) if floor.size else (0, math.nan, math.nan, 0)
     return LatencyResult(robot, approach, constraints, tuple(seeds), seconds, int(k_all), *_percentiles(wall),
                          *_percentiles(own), int(np.count_nonzero(wall > period * 1e6)),
                          int(np.count_nonzero(wall > b_us)), int(np.count_nonzero(own > b_us)), b_us, stops, late,
-                         done, gc_mode, worker, fast_cycle, int(np.count_nonzero(compiled)), fast_median, kinds)
+                         done, gc_mode, worker, fast_cycle, int(np.count_nonzero(compiled)), fast_median, kinds,
+                         *floor_stats)
 
 
 def table(results: list[LatencyResult]) -> str:
-    """A Markdown table of ``results`` (microseconds; counts of calls)."""
+    """A Markdown table of ``results`` (microseconds; counts of calls).
+
+    With the noise floor timed (``floor_us``), two more columns: the floor's own-time median
+    and its calls over the budget, the machine's count to read the supervisor's against.
+    """
+    floor = any(r.floor_calls for r in results)
     head = ("| robot | approach | set | calls | median | p99 | p99.9 | max | own p99.9 | own max | > period "
-            "| > budget | own > budget | stops | late plans |\n" + "|---" * 15 + "|")
+            "| > budget | own > budget | stops | late plans |" + (" floor median | floor > budget |" if floor else "")
+            + "\n" + "|---" * (17 if floor else 15) + "|")
     rows = [f"| {r.robot} | {r.approach} | {r.constraints} | {r.calls} | {r.median:.1f} | {r.p99:.1f} | {r.p999:.1f} "
             f"| {r.max:.0f} | {r.own_p999:.1f} | {r.own_max:.0f} | {r.over_period} | {r.over_budget} "
-            f"| {r.own_over_budget} | {r.stops} | {r.late_plans} |" for r in results]
+            f"| {r.own_over_budget} | {r.stops} | {r.late_plans} |"
+            + (f" {r.floor_median:.1f} | {r.floor_over_budget} |" if floor else "") for r in results]
     return "\n".join([head, *rows])
 
 

@@ -26,7 +26,6 @@ violations) and ``soak.png``.
 from __future__ import annotations
 
 import csv
-import gc
 import json
 import math
 import os
@@ -54,6 +53,8 @@ from safestop.robot.dynamics import rnea
 from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.simulation.plant import ComputedTorqueController, Plant
 from safestop.simulation.run import MOVING_STATES, _HumanTable
+from safestop.soak.collector import check_gc_mode, collector
+from safestop.soak.floor import NoiseFloor
 from safestop.stops.planners import approach_name, default_chain, make_planner
 from safestop.stops.verify import verify_stop
 from safestop.supervisor.causes import StopCause
@@ -88,6 +89,24 @@ def _stats(x: np.ndarray) -> tuple[float, float, float]:
     if x.size == 0:
         return math.nan, math.nan, math.nan
     return float(x.mean()), float(np.percentile(x, 99)), float(x.max())
+
+
+def drift_between_quarters(t: np.ndarray, values: np.ndarray) -> dict:
+    """The mean of ``values`` over the first and the last quarter of the times ``t``, and its drift.
+
+    The drift is in percent of the first quarter's mean: 0 when neither quarter measured
+    anything (a paced run solves in its worker, so its loop may time no solve at all), NaN when
+    only the first quarter measured nothing or a quarter holds no sample.
+    """
+    total = t[-1] if t.size else 0.0
+    first = values[t <= total / 4 + 1e-9]
+    last = values[t > 3 * total / 4 + 1e-9]
+    if first.size == 0 or last.size == 0:
+        return {"first_quarter": math.nan, "last_quarter": math.nan, "drift_percent": math.nan}
+    a = float(np.nanmean(first)) if np.isfinite(first).any() else math.nan
+    b = float(np.nanmean(last)) if np.isfinite(last).any() else math.nan
+    drift = (b / a - 1.0) * 100.0 if a > 0 else (0.0 if a == 0 and b == 0 else math.nan)
+    return {"first_quarter": a, "last_quarter": b, "drift_percent": drift}
 
 
 @dataclass
@@ -169,12 +188,20 @@ class Soak:
         supervisor's resume check to pass (as after a stop). Off: each task starts on the
         nominal law at once, as :class:`Supervisor` does and as the study's simulations
         start, and a task that begins next to the person moves for t_r + t_s before it stops.
+    pace
+        One cycle per period of the wall clock, the stops planned ahead by a worker process.
+    gc_mode
+        Python's collector during the loop (:data:`~safestop.soak.collector.GC_MODES`; default
+        ``"freeze"``, as ``safestop latency`` and the README's control loop).
+    floor_us
+        Time the machine's noise floor (:class:`~safestop.soak.floor.NoiseFloor`, sized to
+        this CPU time [us]) after every update; None: not timed.
     """
 
     def __init__(self, cfg: Config | None = None, *, approach: str = "path_consistent", seed: int = 0,
                  constraints: str = "paper", solver: str | None = None, sample_every: float = 10.0,
                  torque_tolerance: float = 1e-3, stuck_after: float = 60.0, start_at_rest: bool = False,
-                 pace: bool = False) -> None:
+                 pace: bool = False, gc_mode: str = "freeze", floor_us: float | None = None) -> None:
         self.cfg = cfg or default_config()
         self.approach = approach_name(approach)
         if int(seed) != seed or seed < 0:
@@ -198,10 +225,19 @@ class Soak:
         #: process as in a control loop; else as fast as it goes, planned in the cycle that asks
         #: (InlineWorker: the same numbers on every run).
         self.pace = bool(pace)
+        #: What the loop does about Python's collector (soak.collector) and, if not None, the CPU
+        #: time [us] of the machine's noise floor timed after every update (soak.floor).
+        self.gc_mode = check_gc_mode(gc_mode)
+        if floor_us is not None and not (math.isfinite(floor_us) and floor_us > 0):
+            raise ValueError(f"floor_us must be a positive number of microseconds or None, got {floor_us!r}")
+        self.floor_us = floor_us
         s = self.cfg.supervisor
         dt = self.dt
+        # A stop planned ahead brakes at its instant on the planning grid, up to plan_spacing
+        # periods after t + t_r (SupervisorSettings.plan_spacing; its zone counts the lead).
+        lead = self.settings.plan_spacing * dt if self.settings.planning == "ahead" else 0.0
         self.state_limits = {  # longest possible stay in each state [s]
-            State.REACTING: s.reaction_time + 2 * dt,
+            State.REACTING: s.reaction_time + lead + 2 * dt,
             State.STOPPING: self.cfg.stop.t_max + 2 * dt,
             State.RESUMING: s.resume_blend + 2 * dt,
             State.MOVING: self.cfg.trajectory.duration + 2 * dt,
@@ -280,6 +316,15 @@ class Soak:
         names = tuple(self.human.names)
         zero = np.zeros(robot.nq)
         r_v = robot.ssl_radii
+        # The loop's own kernels once before the clock starts: on a cold Numba cache the first
+        # call compiles for seconds, which would be the run's longest cycle.
+        h_a, h_b, h_r = table.at(0, 0.0)
+        ctrl.torque(start, zero, start, zero, zero)
+        rnea(robot, data, start, zero, zero)
+        Plant(robot, start).step(np.zeros(robot.nq), dt)
+        pts = self.chain.point_kinematics(start, zero)[0] if self.chain is not None else \
+            frame_points(robot, data, start)
+        pairwise_distances(*ssl_segments(robot, pts), h_a, h_b)
 
         m = self.sample_cycles
         cyc = np.empty(m)
@@ -293,6 +338,10 @@ class Soak:
         upd_hist, own_hist = np.zeros_like(hist), np.zeros_like(hist)
         budget = self.settings.budget
         upd_over = own_over = 0
+        noise = None if self.floor_us is None else NoiseFloor(self.floor_us)
+        floor_own = np.full(m, math.nan)
+        floor_hist = np.zeros_like(hist)
+        floor_over, floor_max = 0, 0.0
         upd_max = own_max = 0.0
         samples = _Records(math.ceil(n_total / m) + 1)
         # A task lasts at least t_n (stops and resume blends only slow the path down).
@@ -310,102 +359,109 @@ class Soak:
             from tqdm import tqdm
 
             bar = tqdm(total=round(n_total * dt), unit="s sim", desc=f"soak {self.approach}", file=sys.stderr)
-        gc.collect()
-        wall0 = time.perf_counter()
-        self._last_clock = (wall0, time.process_time())
-        task: _Task | None = self._new_task(0, start, 0.0)
-        q_end = start
-        for k in range(n_total):
-            t = k * dt
-            if task is None:
-                task = self._new_task(len(tasks), q_end, t)  # it starts where the last one ended
-                over_cap_reported = False
-            if self.pace:
-                while time.perf_counter() < wall0 + k * dt:
-                    pass
-            c0 = time.perf_counter()
-            p0 = time.thread_time()
-            sup = task.sup
-            h_a, h_b, h_r = table.at(k, t)
-            try:
-                obs = HumanObservation(h_a, h_b, h_r, t, names)
-                u0 = time.thread_time()
-                out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
-                upd_own[i_cyc] = time.thread_time() - u0
-            except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
-                self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
-                out = None
-                upd_own[i_cyc] = math.nan
-            c1 = time.perf_counter()
-            if out is None:
-                q_ref, qd_ref, qdd_ref, state, checked = plant.q.copy(), zero, zero, State.STOPPED, False
-            else:
-                cmd, dg = out.command, out.diagnostics
-                q_ref, qd_ref, qdd_ref, state, checked = cmd.q, cmd.qd, cmd.qdd, dg.state, dg.checked
-                if not math.isfinite(float(q_ref.sum()) + float(qd_ref.sum()) + float(qdd_ref.sum())):
-                    self._violate("non_finite_command", t, f"task {task.index}: {state.value}")
-                    q_ref, qd_ref, qdd_ref = plant.q.copy(), zero, zero
-                if checked:
-                    solve[i_solve] = dg.solve_seconds
-                    i_solve += 1
-                    flagged_checks += bool(dg.solver_flagged)
-                if dg.cause is StopCause.INTERNAL_ERROR:
-                    self._violate("internal_error_cycles", t, f"task {task.index}: {dg.reason}")
-            if ideal:
-                plant.q, plant.qd = q_ref.copy(), qd_ref.copy()
-                tau = rnea(robot, data, q_ref, qd_ref, qdd_ref)
-                sat = np.abs(tau) > robot.limits.tau_max
-            else:
-                tau, sat = ctrl.torque(plant.q, plant.qd, q_ref, qd_ref, qdd_ref)
-            if sat.any():
-                sat_cycles += 1
-            if not math.isfinite(float(tau.sum())):
-                self._violate("non_finite_torque", t, f"task {task.index}: {state.value}")
-                tau = np.zeros(robot.nq)
-            # True clearance between the robot's and the person's SSL surfaces.
-            pts = self.chain.point_kinematics(plant.q, zero)[0] if self.chain is not None else \
-                frame_points(robot, data, plant.q)
-            a_r, b_r = ssl_segments(robot, pts)
-            clear = float(np.min(pairwise_distances(a_r, b_r, h_a, h_b) - r_v[:, None] - h_r[None, :]))
-            if state in MOVING_STATES and float(np.abs(plant.qd).max()) > 1e-6:
-                min_clear = min(min_clear, clear)
-                if clear < 0:
-                    self._violate("contact_while_moving", t, f"task {task.index}: clearance {clear:.4f} m")
-            if state is not prev_state:
-                state_since, prev_state = t, state
-            elif t - state_since > self.state_limits[state] + 1e-9:
-                self._violate("state_stuck", t, f"task {task.index}: {state.value} since {state_since:.3f} s")
-                state_since = t  # report again only after another full limit
-            if not over_cap_reported and t - task.t0 > time_cap:
-                self._violate("task_over_time_cap", t, f"task {task.index}: running for {t - task.t0:.1f} s")
-                over_cap_reported = True
-            if not ideal:
-                plant.step(tau, dt)
-            c2 = time.perf_counter()
-            cpu[i_cyc] = time.thread_time() - p0
-            cyc[i_cyc] = c2 - c0
-            upd[i_cyc] = c1 - c0
-            i_cyc += 1
-            if state is State.DONE:
-                stops_total += sup.n_stops
-                tasks.append(self._finish_task(task, t, True))
-                q_end = task.sample.path.q(1.0)
-                task = None
-            if i_cyc == m or k == n_total - 1:
-                samples.append(self._sample(t + dt, wall0, cyc[:i_cyc], cpu[:i_cyc], upd[:i_cyc], solve[:i_solve],
-                                            len(tasks), stops_total + (task.sup.n_stops if task else 0),
-                                            sat_cycles))
-                hist += np.histogram(cyc[:i_cyc], _HIST_EDGES)[0]
-                solve_hist += np.histogram(solve[:i_solve], _HIST_EDGES)[0]
-                u, o = upd[:i_cyc], upd_own[:i_cyc]
-                upd_hist += np.histogram(u, _HIST_EDGES)[0]
-                own_hist += np.histogram(o[np.isfinite(o)], _HIST_EDGES)[0]
-                upd_over += int(np.count_nonzero(u > budget))
-                own_over += int(np.count_nonzero(o > budget))
-                upd_max, own_max = max(upd_max, float(u.max())), max(own_max, float(np.nanmax(o, initial=0.0)))
-                i_cyc = i_solve = 0
-                if bar is not None:
-                    bar.update(round((t + dt) - bar.n))
+        with collector(self.gc_mode):
+            wall0 = time.perf_counter()
+            self._last_clock = (wall0, time.process_time())
+            task: _Task | None = self._new_task(0, start, 0.0)
+            q_end = start
+            for k in range(n_total):
+                t = k * dt
+                if task is None:
+                    task = self._new_task(len(tasks), q_end, t)  # it starts where the last one ended
+                    over_cap_reported = False
+                if self.pace:
+                    while time.perf_counter() < wall0 + k * dt:
+                        pass
+                c0 = time.perf_counter()
+                p0 = time.thread_time()
+                sup = task.sup
+                h_a, h_b, h_r = table.at(k, t)
+                try:
+                    obs = HumanObservation(h_a, h_b, h_r, t, names)
+                    u0 = time.thread_time()
+                    out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
+                    upd_own[i_cyc] = time.thread_time() - u0
+                except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
+                    self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
+                    out = None
+                    upd_own[i_cyc] = math.nan
+                c1 = time.perf_counter()
+                if noise is not None:  # the machine's floor, timed after the update (soak.floor)
+                    floor_own[i_cyc] = noise.own_seconds()
+                if out is None:
+                    q_ref, qd_ref, qdd_ref, state, checked = plant.q.copy(), zero, zero, State.STOPPED, False
+                else:
+                    cmd, dg = out.command, out.diagnostics
+                    q_ref, qd_ref, qdd_ref, state, checked = cmd.q, cmd.qd, cmd.qdd, dg.state, dg.checked
+                    if not math.isfinite(float(q_ref.sum()) + float(qd_ref.sum()) + float(qdd_ref.sum())):
+                        self._violate("non_finite_command", t, f"task {task.index}: {state.value}")
+                        q_ref, qd_ref, qdd_ref = plant.q.copy(), zero, zero
+                    if checked:
+                        solve[i_solve] = dg.solve_seconds
+                        i_solve += 1
+                        flagged_checks += bool(dg.solver_flagged)
+                    if dg.cause is StopCause.INTERNAL_ERROR:
+                        self._violate("internal_error_cycles", t, f"task {task.index}: {dg.reason}")
+                if ideal:
+                    plant.q, plant.qd = q_ref.copy(), qd_ref.copy()
+                    tau = rnea(robot, data, q_ref, qd_ref, qdd_ref)
+                    sat = np.abs(tau) > robot.limits.tau_max
+                else:
+                    tau, sat = ctrl.torque(plant.q, plant.qd, q_ref, qd_ref, qdd_ref)
+                if sat.any():
+                    sat_cycles += 1
+                if not math.isfinite(float(tau.sum())):
+                    self._violate("non_finite_torque", t, f"task {task.index}: {state.value}")
+                    tau = np.zeros(robot.nq)
+                # True clearance between the robot's and the person's SSL surfaces.
+                pts = self.chain.point_kinematics(plant.q, zero)[0] if self.chain is not None else \
+                    frame_points(robot, data, plant.q)
+                a_r, b_r = ssl_segments(robot, pts)
+                clear = float(np.min(pairwise_distances(a_r, b_r, h_a, h_b) - r_v[:, None] - h_r[None, :]))
+                if state in MOVING_STATES and float(np.abs(plant.qd).max()) > 1e-6:
+                    min_clear = min(min_clear, clear)
+                    if clear < 0:
+                        self._violate("contact_while_moving", t, f"task {task.index}: clearance {clear:.4f} m")
+                if state is not prev_state:
+                    state_since, prev_state = t, state
+                elif t - state_since > self.state_limits[state] + 1e-9:
+                    self._violate("state_stuck", t, f"task {task.index}: {state.value} since {state_since:.3f} s")
+                    state_since = t  # report again only after another full limit
+                if not over_cap_reported and t - task.t0 > time_cap:
+                    self._violate("task_over_time_cap", t, f"task {task.index}: running for {t - task.t0:.1f} s")
+                    over_cap_reported = True
+                if not ideal:
+                    plant.step(tau, dt)
+                c2 = time.perf_counter()
+                cpu[i_cyc] = time.thread_time() - p0
+                cyc[i_cyc] = c2 - c0
+                upd[i_cyc] = c1 - c0
+                i_cyc += 1
+                if state is State.DONE:
+                    stops_total += sup.n_stops
+                    tasks.append(self._finish_task(task, t, True))
+                    q_end = task.sample.path.q(1.0)
+                    task = None
+                if i_cyc == m or k == n_total - 1:
+                    samples.append(self._sample(t + dt, wall0, cyc[:i_cyc], cpu[:i_cyc], upd[:i_cyc], solve[:i_solve],
+                                                len(tasks), stops_total + (task.sup.n_stops if task else 0),
+                                                sat_cycles))
+                    hist += np.histogram(cyc[:i_cyc], _HIST_EDGES)[0]
+                    solve_hist += np.histogram(solve[:i_solve], _HIST_EDGES)[0]
+                    u, o = upd[:i_cyc], upd_own[:i_cyc]
+                    upd_hist += np.histogram(u, _HIST_EDGES)[0]
+                    own_hist += np.histogram(o[np.isfinite(o)], _HIST_EDGES)[0]
+                    upd_over += int(np.count_nonzero(u > budget))
+                    own_over += int(np.count_nonzero(o > budget))
+                    upd_max, own_max = max(upd_max, float(u.max())), max(own_max, float(np.nanmax(o, initial=0.0)))
+                    if noise is not None:
+                        f = floor_own[:i_cyc]
+                        floor_hist += np.histogram(f, _HIST_EDGES)[0]
+                        floor_over += int(np.count_nonzero(f > budget))
+                        floor_max = max(floor_max, float(f.max()))
+                    i_cyc = i_solve = 0
+                    if bar is not None:
+                        bar.update(round((t + dt) - bar.n))
         t_end = n_total * dt
         if task is not None:
             stops_total += task.sup.n_stops
@@ -425,7 +481,14 @@ class Soak:
             "budget_us": budget * 1e6, "over_budget": upd_over, "own_over_budget": own_over,
             "over_period": int(upd_hist[_HIST_EDGES[1:] > dt].sum()), "paced": self.pace,
             "late_plans": int(sum(tk.get("late_plans", 0) for tk in tasks)),
+            "gc_mode": self.gc_mode,
         }
+        if noise is not None:  # the machine's noise floor beside the update (safestop.soak.floor)
+            summary["noise_floor_us"] = {
+                "target": noise.target_us, "calls": int(floor_hist.sum()),
+                "median": _hist_percentile(floor_hist, 50) * 1e6, "p999": _hist_percentile(floor_hist, 99.9) * 1e6,
+                "max": floor_max * 1e6, "over_budget": floor_over,
+            }
         return SoakResult(samples, tasks, summary)
 
     def _sample(self, t: float, wall0: float, cyc, cpu, upd, solve, tasks_done: int, stops: int, sat: int) -> dict:
@@ -477,14 +540,7 @@ class Soak:
             return float(np.corrcoef(x[ok], y[ok])[0, 1])
 
         def quarters(key: str) -> dict:
-            vals = np.array([s[key] for s in samples], dtype=float)
-            total = t[-1] if t.size else 0.0
-            first = vals[t <= total / 4 + 1e-9]
-            last = vals[t > 3 * total / 4 + 1e-9]
-            if first.size == 0 or last.size == 0:
-                return {"first_quarter": math.nan, "last_quarter": math.nan, "drift_percent": math.nan}
-            a, b = float(np.nanmean(first)), float(np.nanmean(last))
-            return {"first_quarter": a, "last_quarter": b, "drift_percent": (b / a - 1.0) * 100.0}
+            return drift_between_quarters(t, np.array([s[key] for s in samples], dtype=float))
 
         cycle_mean = float(np.average([s["cycle_mean_us"] for s in samples], weights=[s["cycles"] for s in samples]))
         checks = sum(s["checks"] for s in samples)
@@ -631,13 +687,15 @@ def write_soak(result: SoakResult, out: str | Path) -> dict[str, Path]:
 def run_soak(cfg: Config | None = None, *, hours: float = 1.0, seed: int = 0, approach: str = "path_consistent",
              constraints: str = "paper", solver: str | None = None, sample_every: float = 10.0,
              out: str | Path | None = None, progress: bool = False, start_at_rest: bool = False,
-             supervisor: str = "study", pace: bool = False) -> SoakResult:
+             supervisor: str = "study", pace: bool = False, gc_mode: str = "freeze",
+             floor_us: float | None = None) -> SoakResult:
     """Run a soak and, with ``out``, write its files.
 
     ``supervisor="library"`` runs the library's safe supervisor (monitors, fallback chain,
     verified stops, every task starting at rest) instead of the configuration's. ``pace`` runs
     one cycle per period of the wall clock, with the stops planned ahead by a worker process
     as in a control loop (else as fast as it goes, the plans made in the cycle that asks).
+    ``gc_mode`` and ``floor_us`` are :class:`Soak`'s.
     """
     if supervisor not in ("study", "library"):
         raise ValueError(f"supervisor must be 'study' or 'library', got {supervisor!r}")
@@ -647,7 +705,8 @@ def run_soak(cfg: Config | None = None, *, hours: float = 1.0, seed: int = 0, ap
         cfg = library_supervisor(cfg or default_config())
         start_at_rest = True
     soak = Soak(cfg, approach=approach, seed=seed, constraints=constraints, solver=solver,
-                sample_every=sample_every, start_at_rest=start_at_rest, pace=pace)
+                sample_every=sample_every, start_at_rest=start_at_rest, pace=pace, gc_mode=gc_mode,
+                floor_us=floor_us)
     res = soak.run(hours, progress=progress)
     if out is not None:
         write_soak(res, out)
