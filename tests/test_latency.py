@@ -42,6 +42,7 @@ def test_a_kind_is_named_by_its_states_and_where_it_ran():
     assert call_kind("moving", "moving", True, False) == "moving"
     assert call_kind("moving", "done", False, False) == "moving -> done, Python"
     assert call_kind("stopped", "resuming", True, True) == "stopped -> resuming, first call"
+    assert call_kind("moving", "moving", True, False, True) == "moving, a collection"
 
 
 def test_the_kinds_table_pools_combinations(result):
@@ -91,3 +92,26 @@ def test_the_noise_floor_is_timed_after_every_call_and_tabled():
     text = table([r])
     assert "floor > budget" in text and f"| {r.floor_median:.1f} | {r.floor_over_budget} |" in text
     assert "floor" not in table([measure("panda", "path_consistent", "paper", seconds=0.05)])
+
+
+def test_a_collection_inside_the_update_is_its_own_kind_of_call(monkeypatch):
+    # Every 40th call collects (as a threshold crossed inside update would): those calls, and
+    # only those, are the kinds that say so.
+    import gc
+
+    from safestop.supervisor.supervisor import Supervisor
+
+    update = Supervisor.update
+    calls = [0]
+
+    def collecting(self, *a, **k):
+        calls[0] += 1
+        if calls[0] % 40 == 0:
+            gc.collect()
+        return update(self, *a, **k)
+
+    monkeypatch.setattr(Supervisor, "update", collecting)
+    r = measure("panda", "path_consistent", "paper", seconds=0.2, gc_mode="off")
+    with_gc = [k for k in r.kinds if k["kind"].endswith(", a collection")]
+    assert sum(k["calls"] for k in with_gc) == 200 // 40
+    assert sum(k["calls"] for k in r.kinds) == r.calls == 200

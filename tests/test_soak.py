@@ -181,6 +181,7 @@ def test_the_noise_floor_is_timed_once_per_update_and_the_collector_is_restored(
     assert f["calls"] == s["cycles"] and f["target"] == 10.0
     assert 0 < f["median"] <= f["p999"] <= f["max"] and f["over_budget"] >= 0
     assert s["update_time_us"]["gc_mode"] == "off" and gc.isenabled()
+    assert s["update_time_us"]["with_collection"] == {"calls": 0, "own_max": 0.0, "own_over_budget": 0}
 
 
 def test_the_noise_floor_is_sized_to_its_target():

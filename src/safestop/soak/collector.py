@@ -25,6 +25,33 @@ def check_gc_mode(mode: str, field: str = "gc_mode") -> str:
     return mode
 
 
+class Collections:
+    """Counts the garbage collections that run, through ``gc.callbacks``, while registered.
+
+    A loop compares :attr:`count` before and after a call to know whether a collection ran
+    inside it: in a control loop, inside ``Supervisor.update``, which then pays for it.
+    Use as a context manager (registered inside the block only).
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+        #: Collections per generation (0, 1, 2).
+        self.by_generation = [0, 0, 0]
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "stop":
+            self.count += 1
+            g = info.get("generation", 2)
+            self.by_generation[min(max(int(g), 0), 2)] += 1
+
+    def __enter__(self) -> Collections:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        gc.callbacks.remove(self._callback)
+
+
 @contextmanager
 def collector(mode: str) -> Iterator[None]:
     """Collect once, then run the block with the collector in ``mode``; restore it after."""

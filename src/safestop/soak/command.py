@@ -84,6 +84,9 @@ def cmd_soak(args) -> int:
           f"{u['p99']:.0f} us, p99.9 {u['p999']:.0f} us, max {u['max']:.0f} us; own CPU max {u['own_max']:.0f} us; "
           f"{u['over_budget']} calls over the {u['budget_us']:.0f} us budget ({u['own_over_budget']} in own CPU "
           f"time), {u['over_period']} over the period, {u['late_plans']} stops planned too late")
+    g = u["with_collection"]
+    print(f"  garbage collections inside the update ({u['gc_mode']}): {g['calls']} calls, own CPU max "
+          f"{g['own_max']:.0f} us, {g['own_over_budget']} over the budget")
     if "noise_floor_us" in s:
         f = s["noise_floor_us"]
         print(f"  the machine's noise floor ({f['target']:g} us of fixed work after each update): median "

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from safestop.soak.collector import GC_MODES, check_gc_mode, collector
+from safestop.soak.collector import GC_MODES, Collections, check_gc_mode, collector
 from safestop.soak.floor import NoiseFloor
 
 
@@ -58,7 +58,8 @@ class LatencyResult:
     fast_cycle: bool = True
     fast_calls: int = 0
     fast_median: float = math.nan
-    #: Per kind of call (:func:`call_kind`), slowest first in own time: dicts of ``kind``,
+    #: Per kind of call (:func:`call_kind`: states, first call, Python, a garbage collection
+    #: inside), slowest first in own time: dicts of ``kind``,
     #: ``calls``, ``own_median``, ``own_p99``, ``own_max`` and ``own_over_budget``.
     kinds: tuple = ()
     #: The machine's noise floor (:mod:`safestop.soak.floor`), timed after every call when asked
@@ -76,21 +77,23 @@ def _percentiles(us: np.ndarray) -> tuple[float, float, float, float]:
     return (float(np.median(us)), float(np.percentile(us, 99)), float(np.percentile(us, 99.9)), float(us.max()))
 
 
-def call_kind(before: str, after: str, compiled: bool, first: bool) -> str:
+def call_kind(before: str, after: str, compiled: bool, first: bool, collected: bool = False) -> str:
     """The name of a kind of call: its state before and after (one name when it stays), then
-    whether it was a run's first call and whether it ran in Python."""
+    whether it was a run's first call, whether it ran in Python, and whether a garbage
+    collection ran inside it."""
     name = before if before == after else f"{before} -> {after}"
-    return name + (", first call" if first else "") + ("" if compiled else ", Python")
+    return (name + (", first call" if first else "") + ("" if compiled else ", Python")
+            + (", a collection" if collected else ""))
 
 
 def _kinds(own: np.ndarray, before: np.ndarray, after: np.ndarray, compiled: np.ndarray, first: np.ndarray,
-           states: list[str], budget_us: float) -> tuple:
-    keys, which = np.unique(np.stack([before, after, compiled, first], axis=1).astype(np.int64), axis=0,
+           collected: np.ndarray, states: list[str], budget_us: float) -> tuple:
+    keys, which = np.unique(np.stack([before, after, compiled, first, collected], axis=1).astype(np.int64), axis=0,
                             return_inverse=True)
     rows = []
-    for k, (b, a, c, f) in enumerate(keys):
+    for k, (b, a, c, f, g) in enumerate(keys):
         x = own[which.ravel() == k]
-        rows.append({"kind": call_kind(states[b], states[a], bool(c), bool(f)), "calls": int(x.size),
+        rows.append({"kind": call_kind(states[b], states[a], bool(c), bool(f), bool(g)), "calls": int(x.size),
                      "own_median": float(np.median(x)), "own_p99": float(np.percentile(x, 99)),
                      "own_max": float(x.max()), "own_over_budget": int(np.count_nonzero(x > budget_us))})
     return tuple(sorted(rows, key=lambda r: -r["own_max"]))
@@ -150,6 +153,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     index = {s: k for k, s in enumerate(State)}
     before, after = np.zeros(wall.shape, dtype=np.int8), np.zeros(wall.shape, dtype=np.int8)
     first = np.zeros(wall.shape, dtype=bool)
+    collected = np.zeros(wall.shape, dtype=bool)
     stops = late = done = 0
     budget = None
     k_all = 0
@@ -163,16 +167,18 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
             t0 = time.perf_counter()
             clock, cpu = time.perf_counter_ns, time.thread_time_ns
             k = 0
-            with collector(gc_mode):
+            with collector(gc_mode), Collections() as gcs:
                 while k < n_left:
                     t = k * period
                     h = human.ssls(t)
                     obs = HumanObservation(h.a, h.b, h.radius, t)
                     n_fast = sup.n_fast_cycles
                     s0 = sup.state
+                    n_gc = gcs.count
                     c0, p0 = clock(), cpu()
                     out = sup.update(t, obs, q)
                     p1, c1 = cpu(), clock()
+                    collected[k_all] = gcs.count != n_gc
                     wall[k_all], own[k_all] = (c1 - c0) / 1e3, (p1 - p0) / 1e3
                     if noise is not None:
                         floor[k_all] = noise.own_seconds() * 1e6
@@ -195,7 +201,7 @@ def measure(robot: str = "panda", approach: str = "path_consistent", constraints
     wall, own, compiled = wall[:k_all], own[:k_all], compiled[:k_all]
     fast_median = float(np.median(wall[compiled])) if compiled.any() else math.nan
     b_us = budget * 1e6
-    kinds = _kinds(own, before[:k_all], after[:k_all], compiled, first[:k_all], states, b_us)
+    kinds = _kinds(own, before[:k_all], after[:k_all], compiled, first[:k_all], collected[:k_all], states, b_us)
     floor = floor[:k_all]
     floor_stats = (int(floor.size), float(np.median(floor)), float(floor.max()),
                    int(np.count_nonzero(floor > b_us))) if floor.size else (0, math.nan, math.nan, 0)

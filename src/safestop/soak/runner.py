@@ -53,7 +53,7 @@ from safestop.robot.dynamics import rnea
 from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.simulation.plant import ComputedTorqueController, Plant
 from safestop.simulation.run import MOVING_STATES, _HumanTable
-from safestop.soak.collector import check_gc_mode, collector
+from safestop.soak.collector import Collections, check_gc_mode, collector
 from safestop.soak.floor import NoiseFloor
 from safestop.stops.planners import approach_name, default_chain, make_planner
 from safestop.stops.verify import verify_stop
@@ -342,6 +342,10 @@ class Soak:
         floor_own = np.full(m, math.nan)
         floor_hist = np.zeros_like(hist)
         floor_over, floor_max = 0, 0.0
+        # Whether a garbage collection ran inside the update, and the own times of those calls.
+        upd_gc = np.zeros(m, dtype=bool)
+        gc_calls = gc_over = 0
+        gc_max = 0.0
         upd_max = own_max = 0.0
         samples = _Records(math.ceil(n_total / m) + 1)
         # A task lasts at least t_n (stops and resume blends only slow the path down).
@@ -359,7 +363,7 @@ class Soak:
             from tqdm import tqdm
 
             bar = tqdm(total=round(n_total * dt), unit="s sim", desc=f"soak {self.approach}", file=sys.stderr)
-        with collector(self.gc_mode):
+        with collector(self.gc_mode), Collections() as gcs:
             wall0 = time.perf_counter()
             self._last_clock = (wall0, time.process_time())
             task: _Task | None = self._new_task(0, start, 0.0)
@@ -378,9 +382,11 @@ class Soak:
                 h_a, h_b, h_r = table.at(k, t)
                 try:
                     obs = HumanObservation(h_a, h_b, h_r, t, names)
+                    n_gc = gcs.count
                     u0 = time.thread_time()
                     out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
                     upd_own[i_cyc] = time.thread_time() - u0
+                    upd_gc[i_cyc] = gcs.count != n_gc
                 except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
                     self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
                     out = None
@@ -454,6 +460,11 @@ class Soak:
                     upd_over += int(np.count_nonzero(u > budget))
                     own_over += int(np.count_nonzero(o > budget))
                     upd_max, own_max = max(upd_max, float(u.max())), max(own_max, float(np.nanmax(o, initial=0.0)))
+                    g = o[upd_gc[:i_cyc]]
+                    gc_calls += g.size
+                    gc_over += int(np.count_nonzero(g > budget))
+                    gc_max = max(gc_max, float(np.nanmax(g, initial=0.0)))
+                    upd_gc[:] = False
                     if noise is not None:
                         f = floor_own[:i_cyc]
                         floor_hist += np.histogram(f, _HIST_EDGES)[0]
@@ -482,6 +493,9 @@ class Soak:
             "over_period": int(upd_hist[_HIST_EDGES[1:] > dt].sum()), "paced": self.pace,
             "late_plans": int(sum(tk.get("late_plans", 0) for tk in tasks)),
             "gc_mode": self.gc_mode,
+            # The updates inside which a garbage collection ran: how many, their largest own
+            # time and how many of them were over the budget in it.
+            "with_collection": {"calls": gc_calls, "own_max": gc_max * 1e6, "own_over_budget": gc_over},
         }
         if noise is not None:  # the machine's noise floor beside the update (safestop.soak.floor)
             summary["noise_floor_us"] = {
