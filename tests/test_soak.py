@@ -203,3 +203,43 @@ def test_a_soak_with_a_bad_collector_or_floor_names_the_field(kwargs, field):
 def test_soak_command_line_rejects_a_floor_that_is_not_positive(tmp_path):
     with pytest.raises(SystemExit, match="--floor"):
         main(["soak", "--hours", "0.001", "--floor", "0", "--out", str(tmp_path)])
+
+
+def test_the_calls_over_the_budget_are_logged_with_the_floor_around_them():
+    # A budget of 1 us: every update is over it, so the log fills to its cap with the first ones.
+    d = short_tasks()
+    d["supervisor"]["budget"] = 1e-6
+    res = Soak(parse_config(d), seed=3, sample_every=0.5, floor_us=5.0).run(1.2 / 3600.0)
+    u = res.summary["update_time_us"]
+    log = u["own_over_budget_calls"]
+    assert u["own_over_budget"] == res.summary["cycles"] and len(log) == soak_runner._MAX_LOGGED
+    assert [e["t"] for e in log] == pytest.approx([k * 1e-3 for k in range(len(log))])
+    for e in log:
+        assert e["own_us"] > 1.0 and e["wall_us"] > 0 and e["state_after"] in {"moving", "reacting", "stopping",
+                                                                                 "stopped", "resuming", "done"}
+        assert 2 <= len(e["floor_us"]) <= 3 and all(f > 0 for f in e["floor_us"])
+
+
+@pytest.mark.parametrize("mode", ["freeze", "off"])
+def test_collecting_at_rest_frees_the_last_tasks_cycles_and_keeps_the_mode(mode):
+    import gc
+    import weakref
+
+    from safestop.soak.collector import collect_at_rest, collector
+
+    class Node:
+        pass
+
+    with collector(mode):
+        a = Node()
+        a.self = a  # a reference cycle: only the collector frees it
+        dead = weakref.ref(a)
+        if mode == "freeze":
+            gc.freeze()  # frozen while it was alive, as the last task's objects are
+        del a
+        collect_at_rest(mode)
+        assert dead() is None
+        assert gc.isenabled() == (mode == "freeze")
+        if mode == "freeze":
+            assert gc.get_freeze_count() > 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0

@@ -25,6 +25,21 @@ def check_gc_mode(mode: str, field: str = "gc_mode") -> str:
     return mode
 
 
+def collect_at_rest(mode: str) -> None:
+    """What a loop in ``mode`` does while the robot rests (between tasks): collect, where a
+    late cycle costs nothing, rather than inside the next ``update``. ``"freeze"``: the frozen
+    objects are thawed first, so that the garbage of the last task is collected too, and the
+    survivors frozen again; ``"off"``: one collection, the collector left disabled;
+    ``"default"``: nothing (Python's collector decides)."""
+    check_gc_mode(mode)
+    if mode == "freeze":
+        gc.unfreeze()
+        gc.collect()
+        gc.freeze()
+    elif mode == "off":
+        gc.collect()
+
+
 class Collections:
     """Counts the garbage collections that run, through ``gc.callbacks``, while registered.
 

@@ -87,6 +87,11 @@ def cmd_soak(args) -> int:
     g = u["with_collection"]
     print(f"  garbage collections inside the update ({u['gc_mode']}): {g['calls']} calls, own CPU max "
           f"{g['own_max']:.0f} us, {g['own_over_budget']} over the budget")
+    for e in u["own_over_budget_calls"][:5]:
+        floor = ", floor around it " + "/".join(f"{x:.0f}" for x in e["floor_us"]) + " us" if e["floor_us"] else ""
+        print(f"  over the budget in own time at t = {e['t']:.3f} s: {e['own_us']:.0f} us, then "
+              f"{e['state_after']}{'' if e['compiled'] else ', Python'}"
+              f"{', a collection inside' if e['collection'] else ''}{floor}")
     if "noise_floor_us" in s:
         f = s["noise_floor_us"]
         print(f"  the machine's noise floor ({f['target']:g} us of fixed work after each update): median "

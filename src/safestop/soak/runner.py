@@ -53,7 +53,7 @@ from safestop.robot.dynamics import rnea
 from safestop.robot.kinematics import frame_points, ssl_segments
 from safestop.simulation.plant import ComputedTorqueController, Plant
 from safestop.simulation.run import MOVING_STATES, _HumanTable
-from safestop.soak.collector import Collections, check_gc_mode, collector
+from safestop.soak.collector import Collections, check_gc_mode, collect_at_rest, collector
 from safestop.soak.floor import NoiseFloor
 from safestop.stops.planners import approach_name, default_chain, make_planner
 from safestop.stops.verify import verify_stop
@@ -344,6 +344,9 @@ class Soak:
         floor_over, floor_max = 0, 0.0
         # Whether a garbage collection ran inside the update, and the own times of those calls.
         upd_gc = np.zeros(m, dtype=bool)
+        upd_fast = np.zeros(m, dtype=bool)
+        upd_state = [""] * m
+        over_log: list[dict] = []
         gc_calls = gc_over = 0
         gc_max = 0.0
         upd_max = own_max = 0.0
@@ -366,15 +369,22 @@ class Soak:
         with collector(self.gc_mode), Collections() as gcs:
             wall0 = time.perf_counter()
             self._last_clock = (wall0, time.process_time())
-            task: _Task | None = self._new_task(0, start, 0.0)
+            task: _Task | None = None
             q_end = start
+            # The paced clock: cycle k is due k periods after pace0. A task's set-up is not a
+            # cycle (a cell sets up a new path while the robot rests), so pace0 moves on by it,
+            # rather than the cycles after it running back to back to catch up.
+            pace0 = wall0
             for k in range(n_total):
                 t = k * dt
                 if task is None:
+                    w = time.perf_counter()
                     task = self._new_task(len(tasks), q_end, t)  # it starts where the last one ended
                     over_cap_reported = False
+                    collect_at_rest(self.gc_mode)  # the set-up's garbage, before its first cycle
+                    pace0 += time.perf_counter() - w
                 if self.pace:
-                    while time.perf_counter() < wall0 + k * dt:
+                    while time.perf_counter() < pace0 + k * dt:
                         pass
                 c0 = time.perf_counter()
                 p0 = time.thread_time()
@@ -382,15 +392,17 @@ class Soak:
                 h_a, h_b, h_r = table.at(k, t)
                 try:
                     obs = HumanObservation(h_a, h_b, h_r, t, names)
-                    n_gc = gcs.count
+                    n_gc, n_fast = gcs.count, sup.n_fast_cycles
                     u0 = time.thread_time()
                     out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
                     upd_own[i_cyc] = time.thread_time() - u0
                     upd_gc[i_cyc] = gcs.count != n_gc
+                    upd_fast[i_cyc] = sup.n_fast_cycles != n_fast
                 except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
                     self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
                     out = None
                     upd_own[i_cyc] = math.nan
+                    upd_state[i_cyc] = "raised"
                 c1 = time.perf_counter()
                 if noise is not None:  # the machine's floor, timed after the update (soak.floor)
                     floor_own[i_cyc] = noise.own_seconds()
@@ -399,6 +411,7 @@ class Soak:
                 else:
                     cmd, dg = out.command, out.diagnostics
                     q_ref, qd_ref, qdd_ref, state, checked = cmd.q, cmd.qd, cmd.qdd, dg.state, dg.checked
+                    upd_state[i_cyc] = state.value
                     if not math.isfinite(float(q_ref.sum()) + float(qd_ref.sum()) + float(qdd_ref.sum())):
                         self._violate("non_finite_command", t, f"task {task.index}: {state.value}")
                         q_ref, qd_ref, qdd_ref = plant.q.copy(), zero, zero
@@ -464,6 +477,15 @@ class Soak:
                     gc_calls += g.size
                     gc_over += int(np.count_nonzero(g > budget))
                     gc_max = max(gc_max, float(np.nanmax(g, initial=0.0)))
+                    for i in np.flatnonzero(o > budget)[:_MAX_LOGGED - len(over_log)]:
+                        # Each call over the budget in own time, with the floor's calls around it:
+                        # slow too, the machine was; fast, the call was.
+                        over_log.append({
+                            "t": round(t - (i_cyc - 1 - int(i)) * dt, 6), "own_us": float(o[i]) * 1e6,
+                            "wall_us": float(u[i]) * 1e6, "state_after": upd_state[i], "compiled": bool(upd_fast[i]),
+                            "collection": bool(upd_gc[i]),
+                            "floor_us": [] if noise is None else
+                            [float(x) * 1e6 for x in floor_own[max(int(i) - 1, 0):min(int(i) + 2, i_cyc)]]})
                     upd_gc[:] = False
                     if noise is not None:
                         f = floor_own[:i_cyc]
@@ -496,6 +518,9 @@ class Soak:
             # The updates inside which a garbage collection ran: how many, their largest own
             # time and how many of them were over the budget in it.
             "with_collection": {"calls": gc_calls, "own_max": gc_max * 1e6, "own_over_budget": gc_over},
+            # The first calls over the budget in own time: when, the state after, whether the
+            # cycle was compiled or had a collection inside, and the floor's calls around it.
+            "own_over_budget_calls": over_log,
         }
         if noise is not None:  # the machine's noise floor beside the update (safestop.soak.floor)
             summary["noise_floor_us"] = {
