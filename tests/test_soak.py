@@ -243,3 +243,13 @@ def test_collecting_at_rest_frees_the_last_tasks_cycles_and_keeps_the_mode(mode)
         if mode == "freeze":
             assert gc.get_freeze_count() > 0
     assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+def test_a_paced_soak_waits_out_each_task_set_up_instead_of_catching_up():
+    # Cycle k is due k periods after the start plus the set-ups and ends of the tasks so far: the
+    # wall time is the simulated time plus those, not the simulated time alone.
+    res = Soak(parse_config(short_tasks()), seed=3, sample_every=0.5, pace=True).run(2.5 / 3600.0)
+    s = res.summary
+    setups = sum(tk["setup_seconds"] for tk in res.tasks)
+    assert s["tasks_started"] >= 1 and setups > 0
+    assert s["wall_seconds"] >= 2.5 + setups

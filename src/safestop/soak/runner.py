@@ -371,9 +371,10 @@ class Soak:
             self._last_clock = (wall0, time.process_time())
             task: _Task | None = None
             q_end = start
-            # The paced clock: cycle k is due k periods after pace0. A task's set-up is not a
-            # cycle (a cell sets up a new path while the robot rests), so pace0 moves on by it,
-            # rather than the cycles after it running back to back to catch up.
+            # The paced clock: cycle k is due k periods after pace0. A task's end (its stops
+            # verified) and the next one's set-up are not cycles (a cell sets up a new path while
+            # the robot rests), so pace0 moves on by them, rather than the cycles after them
+            # running back to back to catch up.
             pace0 = wall0
             for k in range(n_total):
                 t = k * dt
@@ -457,10 +458,12 @@ class Soak:
                 upd[i_cyc] = c1 - c0
                 i_cyc += 1
                 if state is State.DONE:
+                    w = time.perf_counter()
                     stops_total += sup.n_stops
-                    tasks.append(self._finish_task(task, t, True))
+                    tasks.append(self._finish_task(task, t, True))  # its stops verified, at rest
                     q_end = task.sample.path.q(1.0)
                     task = None
+                    pace0 += time.perf_counter() - w
                 if i_cyc == m or k == n_total - 1:
                     samples.append(self._sample(t + dt, wall0, cyc[:i_cyc], cpu[:i_cyc], upd[:i_cyc], solve[:i_solve],
                                                 len(tasks), stops_total + (task.sup.n_stops if task else 0),
