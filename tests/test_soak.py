@@ -218,6 +218,29 @@ def test_the_calls_over_the_budget_are_logged_with_the_floor_around_them():
         assert e["own_us"] > 1.0 and e["wall_us"] > 0 and e["state_after"] in {"moving", "reacting", "stopping",
                                                                                  "stopped", "resuming", "done"}
         assert 2 <= len(e["floor_us"]) <= 3 and all(f > 0 for f in e["floor_us"])
+        assert min(e["minor_faults"], e["major_faults"], e["preempted"]) >= 0
+
+
+@pytest.mark.skipif(not hasattr(__import__("resource"), "RUSAGE_THREAD"), reason="getrusage per thread: Linux")
+def test_an_update_that_touches_fresh_memory_is_logged_with_its_page_faults(monkeypatch):
+    import mmap
+
+    from safestop.supervisor.supervisor import Supervisor
+
+    update = Supervisor.update
+
+    def touching(self, *a, **k):
+        m = mmap.mmap(-1, 64 * 4096)  # fresh anonymous pages: each faults when first written
+        m.write(b"x" * (64 * 4096))
+        m.close()
+        return update(self, *a, **k)
+
+    monkeypatch.setattr(Supervisor, "update", touching)
+    d = short_tasks()
+    d["supervisor"]["budget"] = 1e-6
+    u = Soak(parse_config(d), seed=3, sample_every=0.1).run(0.1 / 3600.0).summary["update_time_us"]
+    assert u["with_faults"]["minor"] + u["with_faults"]["major"] >= 90
+    assert all(e["minor_faults"] + e["major_faults"] >= 64 for e in u["own_over_budget_calls"])
 
 
 @pytest.mark.parametrize("mode", ["freeze", "off"])

@@ -87,11 +87,15 @@ def cmd_soak(args) -> int:
     g = u["with_collection"]
     print(f"  garbage collections inside the update ({u['gc_mode']}): {g['calls']} calls, own CPU max "
           f"{g['own_max']:.0f} us, {g['own_over_budget']} over the budget")
+    fl = u["with_faults"]
+    print(f"  updates with a minor page fault {fl['minor']}, with a major one {fl['major']}, "
+          f"preempted {fl['preempted']}")
     for e in u["own_over_budget_calls"][:5]:
         floor = ", floor around it " + "/".join(f"{x:.0f}" for x in e["floor_us"]) + " us" if e["floor_us"] else ""
         print(f"  over the budget in own time at t = {e['t']:.3f} s: {e['own_us']:.0f} us, then "
               f"{e['state_after']}{'' if e['compiled'] else ', Python'}"
-              f"{', a collection inside' if e['collection'] else ''}{floor}")
+              f"{', a collection inside' if e['collection'] else ''}, {e['minor_faults']} minor and "
+              f"{e['major_faults']} major page faults{floor}")
     if "noise_floor_us" in s:
         f = s["noise_floor_us"]
         print(f"  the machine's noise floor ({f['target']:g} us of fixed work after each update): median "

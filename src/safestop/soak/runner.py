@@ -65,6 +65,15 @@ _HIST_EDGES = np.logspace(-6, 1, 701)
 _MAX_LOGGED = 50
 
 
+def thread_usage():
+    """The calling thread's resource usage (``getrusage(RUSAGE_THREAD)``: page faults, context
+    switches), or None where there is none (not Linux)."""
+    import resource
+
+    who = getattr(resource, "RUSAGE_THREAD", None)
+    return resource.getrusage(who) if who is not None else None
+
+
 def rss_bytes() -> int:
     """Resident set size of this process [bytes] (``/proc/self/statm``; peak RSS elsewhere)."""
     try:
@@ -345,6 +354,8 @@ class Soak:
         # Whether a garbage collection ran inside the update, and the own times of those calls.
         upd_gc = np.zeros(m, dtype=bool)
         upd_fast = np.zeros(m, dtype=bool)
+        upd_faults = np.zeros((m, 3), dtype=np.int64)  # minor and major page faults, preemptions
+        faults_in = np.zeros(3, dtype=np.int64)  # updates with at least one of each
         upd_state = [""] * m
         over_log: list[dict] = []
         gc_calls = gc_over = 0
@@ -394,9 +405,14 @@ class Soak:
                 try:
                     obs = HumanObservation(h_a, h_b, h_r, t, names)
                     n_gc, n_fast = gcs.count, sup.n_fast_cycles
+                    r0 = thread_usage()
                     u0 = time.thread_time()
                     out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
                     upd_own[i_cyc] = time.thread_time() - u0
+                    r1 = thread_usage()
+                    if r0 is not None:  # page faults and preemptions inside the update
+                        upd_faults[i_cyc] = (r1.ru_minflt - r0.ru_minflt, r1.ru_majflt - r0.ru_majflt,
+                                             r1.ru_nivcsw - r0.ru_nivcsw)
                     upd_gc[i_cyc] = gcs.count != n_gc
                     upd_fast[i_cyc] = sup.n_fast_cycles != n_fast
                 except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
@@ -487,9 +503,13 @@ class Soak:
                             "t": round(t - (i_cyc - 1 - int(i)) * dt, 6), "own_us": float(o[i]) * 1e6,
                             "wall_us": float(u[i]) * 1e6, "state_after": upd_state[i], "compiled": bool(upd_fast[i]),
                             "collection": bool(upd_gc[i]),
+                            "minor_faults": int(upd_faults[i, 0]), "major_faults": int(upd_faults[i, 1]),
+                            "preempted": int(upd_faults[i, 2]),
                             "floor_us": [] if noise is None else
                             [float(x) * 1e6 for x in floor_own[max(int(i) - 1, 0):min(int(i) + 2, i_cyc)]]})
                     upd_gc[:] = False
+                    faults_in += np.count_nonzero(upd_faults[:i_cyc] > 0, axis=0)
+                    upd_faults[:] = 0
                     if noise is not None:
                         f = floor_own[:i_cyc]
                         floor_hist += np.histogram(f, _HIST_EDGES)[0]
@@ -524,6 +544,8 @@ class Soak:
             # The first calls over the budget in own time: when, the state after, whether the
             # cycle was compiled or had a collection inside, and the floor's calls around it.
             "own_over_budget_calls": over_log,
+            # Updates that took a minor or a major page fault, and that were preempted (getrusage).
+            "with_faults": {"minor": int(faults_in[0]), "major": int(faults_in[1]), "preempted": int(faults_in[2])},
         }
         if noise is not None:  # the machine's noise floor beside the update (safestop.soak.floor)
             summary["noise_floor_us"] = {
