@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from safestop.soak.collector import GC_MODES
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("soak", help="hours of simulated continuous operation: memory, cycle time, invariants")
@@ -24,7 +26,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--pace", action="store_true",
                    help="one cycle per period of the wall clock (real time), the stops planned ahead by a worker "
                         "process as in a control loop; the update's latency histogram is then the loop's")
-    p.add_argument("--gc", default="freeze", choices=["default", "freeze", "off"],
+    p.add_argument("--gc", default="freeze", choices=GC_MODES,
                    help="the garbage collector during the loop (default freeze: gc.freeze() after set-up, "
                         "as safestop latency and the README's control loop)")
     p.add_argument("--floor", type=float, default=None, metavar="US",

@@ -32,6 +32,11 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - not on Windows
+    resource = None
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +70,14 @@ _HIST_EDGES = np.logspace(-6, 1, 701)
 _MAX_LOGGED = 50
 
 
+#: ``resource.RUSAGE_THREAD`` (Linux), looked up once: the loop asks twice per cycle.
+_RUSAGE_THREAD = getattr(resource, "RUSAGE_THREAD", None) if resource is not None else None
+
+
 def thread_usage():
     """The calling thread's resource usage (``getrusage(RUSAGE_THREAD)``: page faults, context
     switches), or None where there is none (not Linux)."""
-    import resource
-
-    who = getattr(resource, "RUSAGE_THREAD", None)
-    return resource.getrusage(who) if who is not None else None
+    return resource.getrusage(_RUSAGE_THREAD) if _RUSAGE_THREAD is not None else None
 
 
 def rss_bytes() -> int:
@@ -302,6 +308,13 @@ class Soak:
         if len(self.violation_log) < _MAX_LOGGED:
             self.violation_log.append({"kind": kind, "t": round(t, 6), "message": message})
 
+    def _points(self, data, q: np.ndarray, zero: np.ndarray) -> np.ndarray:
+        """The robot's SSL end points at ``q`` (the compiled chain's with joint speeds ``zero``,
+        else Pinocchio's)."""
+        if self.chain is not None:
+            return self.chain.point_kinematics(q, zero)[0]
+        return frame_points(self.robot, data, q)
+
     # --- the loop -------------------------------------------------------------------
     def run(self, hours: float = 1.0, progress: bool = False) -> SoakResult:
         """Simulate ``hours`` of operation; return the samples, the tasks and the summary."""
@@ -331,9 +344,7 @@ class Soak:
         ctrl.torque(start, zero, start, zero, zero)
         rnea(robot, data, start, zero, zero)
         Plant(robot, start).step(np.zeros(robot.nq), dt)
-        pts = self.chain.point_kinematics(start, zero)[0] if self.chain is not None else \
-            frame_points(robot, data, start)
-        pairwise_distances(*ssl_segments(robot, pts), h_a, h_b)
+        pairwise_distances(*ssl_segments(robot, self._points(data, start, zero)), h_a, h_b)
 
         m = self.sample_cycles
         cyc = np.empty(m)
@@ -450,9 +461,7 @@ class Soak:
                     self._violate("non_finite_torque", t, f"task {task.index}: {state.value}")
                     tau = np.zeros(robot.nq)
                 # True clearance between the robot's and the person's SSL surfaces.
-                pts = self.chain.point_kinematics(plant.q, zero)[0] if self.chain is not None else \
-                    frame_points(robot, data, plant.q)
-                a_r, b_r = ssl_segments(robot, pts)
+                a_r, b_r = ssl_segments(robot, self._points(data, plant.q, zero))
                 clear = float(np.min(pairwise_distances(a_r, b_r, h_a, h_b) - r_v[:, None] - h_r[None, :]))
                 if state in MOVING_STATES and float(np.abs(plant.qd).max()) > 1e-6:
                     min_clear = min(min_clear, clear)
