@@ -14,6 +14,7 @@ from safestop.cli import main
 from safestop.config import default_config, parse_config
 from safestop.soak import Soak, rss_bytes, write_soak
 from safestop.soak import runner as soak_runner
+from safestop.soak.phases import PARTS
 from safestop.soak.runner import run_soak
 
 # Under pytest-xdist's --dist loadgroup the module's tests share one worker, so that its
@@ -276,3 +277,61 @@ def test_a_paced_soak_waits_out_each_task_set_up_instead_of_catching_up():
     setups = sum(tk["setup_seconds"] for tk in res.tasks)
     assert s["tasks_started"] >= 1 and setups > 0
     assert s["wall_seconds"] >= 2.5 + setups
+
+
+def test_the_parts_of_an_update_find_a_slow_hand_over(monkeypatch):
+    # Every 7th poll of the planning worker is made 300 us slower (a busy wait, CPU time): the
+    # calls over the budget that hold such a poll show it in that part and in the refill and the
+    # compiled cycle's call that hold it; those that do not hold one show no such poll.
+    import time as _time
+
+    from safestop.factory import library_supervisor
+    from safestop.supervisor import wire
+    from safestop.supervisor.workers import InlineWorker
+
+    poll, calls, slow = InlineWorker.poll, [0], 300e-6
+
+    def slow_poll(self):
+        calls[0] += 1
+        if calls[0] % 7 == 0:
+            end = _time.perf_counter() + slow
+            while _time.perf_counter() < end:
+                pass
+        return poll(self)
+
+    monkeypatch.setattr(InlineWorker, "poll", slow_poll)
+    loads = wire.loads
+    d = short_tasks()
+    d["supervisor"]["budget"] = 250e-6
+    cfg = library_supervisor(parse_config(d))  # the compiled cycle, its stops planned ahead (inline)
+    u = Soak(cfg, seed=3, sample_every=0.5, phases=True, start_at_rest=True).run(1.0 / 3600.0).summary[
+        "update_time_us"]
+    assert wire.loads is loads  # the timed loads is gone with the run
+    slowed = [e for e in u["own_over_budget_calls"] if e["parts_us"].get("poll", 0.0) >= slow * 1e6]
+    assert len(slowed) >= 5
+    for e in slowed:
+        p = e["parts_us"]
+        outer = p.get("fast_update", 0.0) + p.get("python_cycle", 0.0)  # (update calls one, or both)
+        assert outer >= p["refill"] >= p["poll"] + p.get("submit", 0.0) and e["wall_us"] >= outer
+    assert all(e["parts_us"].get("poll", 0.0) < 50.0 for e in u["own_over_budget_calls"] if e not in slowed)
+    assert set(u["parts_mean_us"]) == set(PARTS) and u["parts_mean_us"]["poll"] > 0
+
+
+def test_a_soak_without_parts_logs_none():
+    d = short_tasks()
+    d["supervisor"]["budget"] = 1e-6
+    u = Soak(parse_config(d), seed=3, sample_every=0.1).run(0.1 / 3600.0).summary["update_time_us"]
+    assert "parts_mean_us" not in u and all("parts_us" not in e for e in u["own_over_budget_calls"])
+
+
+def test_soak_command_line_prints_the_parts_of_the_calls_over_the_budget(tmp_path, capsys):
+    d = short_tasks()
+    d["supervisor"]["budget"] = 1e-6
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(d))
+    out = tmp_path / "soak"
+    main(["soak", "--hours", str(0.2 / 3600.0), "--config", str(cfg), "--supervisor", "library", "--phases",
+          "--out", str(out), "--no-progress"])
+    assert "    parts: fast" in capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert s["update_time_us"]["parts_mean_us"]["compiled_moving"] >= 0.0

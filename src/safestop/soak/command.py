@@ -32,6 +32,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--floor", type=float, default=None, metavar="US",
                    help="also time the machine's noise floor after every update, a fixed computation sized to "
                         "this many us of CPU time (about the update's median, e.g. 20)")
+    p.add_argument("--phases", action="store_true",
+                   help="time the parts of each update (the compiled call, the hand-over to the planning "
+                        "process, the decoding, the output) and log them for the calls over the budget: a "
+                        "diagnosis, the wrappers add some us to every call")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_soak)
     return p
@@ -64,7 +68,7 @@ def cmd_soak(args) -> int:
     res = run_soak(cfg, hours=args.hours, seed=args.seed, approach=approach, constraints=args.constraints,
                    solver=args.solver, sample_every=args.sample_every, out=out, progress=not args.no_progress,
                    start_at_rest=args.start_at_rest, supervisor=args.supervisor, pace=args.pace,
-                   gc_mode=args.gc, floor_us=args.floor)
+                   gc_mode=args.gc, floor_us=args.floor, phases=args.phases)
     s = res.summary
     m, c, v = s["memory"], s["cycle_time_us"], s["solve_time_us"]
     inv = {k: n for k, n in s["invariants"].items() if k != "ok"}
@@ -98,6 +102,8 @@ def cmd_soak(args) -> int:
               f"{e['state_after']}{'' if e['compiled'] else ', Python'}"
               f"{', a collection inside' if e['collection'] else ''}, {e['minor_faults']} minor and "
               f"{e['major_faults']} major page faults{floor}")
+        if "parts_us" in e:
+            print("    parts: " + (", ".join(f"{k} {v:.0f} us" for k, v in e["parts_us"].items()) or "none"))
     if "noise_floor_us" in s:
         f = s["noise_floor_us"]
         print(f"  the machine's noise floor ({f['target']:g} us of fixed work after each update): median "

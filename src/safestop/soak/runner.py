@@ -25,6 +25,7 @@ violations) and ``soak.png``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -60,6 +61,7 @@ from safestop.simulation.plant import ComputedTorqueController, Plant
 from safestop.simulation.run import MOVING_STATES, _HumanTable
 from safestop.soak.collector import Collections, check_gc_mode, collect_at_rest, collector
 from safestop.soak.floor import NoiseFloor
+from safestop.soak.phases import Phases
 from safestop.stops.planners import approach_name, default_chain, make_planner
 from safestop.stops.verify import verify_stop
 from safestop.supervisor.causes import StopCause
@@ -208,6 +210,9 @@ class Soak:
     gc_mode
         Python's collector during the loop (:data:`~safestop.soak.collector.GC_MODES`; default
         ``"freeze"``, as ``safestop latency`` and the README's control loop).
+    phases
+        Time the parts of each update and log them for the calls over the budget
+        (:mod:`safestop.soak.phases`; a diagnosis: the wrappers cost every call some microseconds).
     floor_us
         Time the machine's noise floor (:class:`~safestop.soak.floor.NoiseFloor`, sized to
         this CPU time [us]) after every update; None: not timed.
@@ -216,7 +221,8 @@ class Soak:
     def __init__(self, cfg: Config | None = None, *, approach: str = "path_consistent", seed: int = 0,
                  constraints: str = "paper", solver: str | None = None, sample_every: float = 10.0,
                  torque_tolerance: float = 1e-3, stuck_after: float = 60.0, start_at_rest: bool = False,
-                 pace: bool = False, gc_mode: str = "freeze", floor_us: float | None = None) -> None:
+                 pace: bool = False, gc_mode: str = "freeze", floor_us: float | None = None,
+                 phases: bool = False) -> None:
         self.cfg = cfg or default_config()
         self.approach = approach_name(approach)
         if int(seed) != seed or seed < 0:
@@ -246,6 +252,8 @@ class Soak:
         if floor_us is not None and not (math.isfinite(floor_us) and floor_us > 0):
             raise ValueError(f"floor_us must be a positive number of microseconds or None, got {floor_us!r}")
         self.floor_us = floor_us
+        #: Whether to time the parts of each update (:mod:`safestop.soak.phases`, a diagnosis).
+        self.phases = bool(phases)
         s = self.cfg.supervisor
         dt = self.dt
         # A stop planned ahead brakes at its instant on the planning grid, up to plan_spacing
@@ -369,6 +377,10 @@ class Soak:
         faults_in = np.zeros(3, dtype=np.int64)  # updates with at least one of each
         upd_state = [""] * m
         over_log: list[dict] = []
+        # The parts of each update over the budget (soak.phases): their wall times by cycle.
+        parts = Phases() if self.phases else None
+        parts_of: dict[int, dict] = {}
+        n_timed = 0
         gc_calls = gc_over = 0
         gc_max = 0.0
         upd_max = own_max = 0.0
@@ -388,7 +400,8 @@ class Soak:
             from tqdm import tqdm
 
             bar = tqdm(total=round(n_total * dt), unit="s sim", desc=f"soak {self.approach}", file=sys.stderr)
-        with collector(self.gc_mode), Collections() as gcs:
+        with collector(self.gc_mode), Collections() as gcs, \
+                (parts.unpickling() if parts is not None else contextlib.nullcontext()):
             wall0 = time.perf_counter()
             self._last_clock = (wall0, time.process_time())
             task: _Task | None = None
@@ -416,6 +429,9 @@ class Soak:
                 try:
                     obs = HumanObservation(h_a, h_b, h_r, t, names)
                     n_gc, n_fast = gcs.count, sup.n_fast_cycles
+                    if parts is not None:
+                        parts.install(sup)
+                        before = dict(parts.ns)
                     r0 = thread_usage()
                     u0 = time.thread_time()
                     out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
@@ -426,6 +442,10 @@ class Soak:
                                              r1.ru_nivcsw - r0.ru_nivcsw)
                     upd_gc[i_cyc] = gcs.count != n_gc
                     upd_fast[i_cyc] = sup.n_fast_cycles != n_fast
+                    if parts is not None:
+                        n_timed += 1
+                        if upd_own[i_cyc] > budget:
+                            parts_of[i_cyc] = parts.since(before)
                 except Exception as exc:  # noqa: BLE001 - an invariant violation, recorded; hold still
                     self._violate("supervisor_raised", t, f"{type(exc).__name__}: {exc}")
                     out = None
@@ -516,6 +536,9 @@ class Soak:
                             "preempted": int(upd_faults[i, 2]),
                             "floor_us": [] if noise is None else
                             [float(x) * 1e6 for x in floor_own[max(int(i) - 1, 0):min(int(i) + 2, i_cyc)]]})
+                        if parts is not None:
+                            over_log[-1]["parts_us"] = parts_of.get(int(i), {})
+                    parts_of.clear()
                     upd_gc[:] = False
                     faults_in += np.count_nonzero(upd_faults[:i_cyc] > 0, axis=0)
                     upd_faults[:] = 0
@@ -556,6 +579,8 @@ class Soak:
             # Updates that took a minor or a major page fault, and that were preempted (getrusage).
             "with_faults": {"minor": int(faults_in[0]), "major": int(faults_in[1]), "preempted": int(faults_in[2])},
         }
+        if parts is not None:  # the mean wall time of each part per update (soak.phases)
+            summary["update_time_us"]["parts_mean_us"] = {k: v / 1e3 / max(n_timed, 1) for k, v in parts.ns.items()}
         if noise is not None:  # the machine's noise floor beside the update (safestop.soak.floor)
             summary["noise_floor_us"] = {
                 "target": noise.target_us, "calls": int(floor_hist.sum()),
@@ -761,14 +786,14 @@ def run_soak(cfg: Config | None = None, *, hours: float = 1.0, seed: int = 0, ap
              constraints: str = "paper", solver: str | None = None, sample_every: float = 10.0,
              out: str | Path | None = None, progress: bool = False, start_at_rest: bool = False,
              supervisor: str = "study", pace: bool = False, gc_mode: str = "freeze",
-             floor_us: float | None = None) -> SoakResult:
+             floor_us: float | None = None, phases: bool = False) -> SoakResult:
     """Run a soak and, with ``out``, write its files.
 
     ``supervisor="library"`` runs the library's safe supervisor (monitors, fallback chain,
     verified stops, every task starting at rest) instead of the configuration's. ``pace`` runs
     one cycle per period of the wall clock, with the stops planned ahead by a worker process
     as in a control loop (else as fast as it goes, the plans made in the cycle that asks).
-    ``gc_mode`` and ``floor_us`` are :class:`Soak`'s.
+    ``gc_mode``, ``floor_us`` and ``phases`` are :class:`Soak`'s.
     """
     if supervisor not in ("study", "library"):
         raise ValueError(f"supervisor must be 'study' or 'library', got {supervisor!r}")
@@ -779,7 +804,7 @@ def run_soak(cfg: Config | None = None, *, hours: float = 1.0, seed: int = 0, ap
         start_at_rest = True
     soak = Soak(cfg, approach=approach, seed=seed, constraints=constraints, solver=solver,
                 sample_every=sample_every, start_at_rest=start_at_rest, pace=pace, gc_mode=gc_mode,
-                floor_us=floor_us)
+                floor_us=floor_us, phases=phases)
     res = soak.run(hours, progress=progress)
     if out is not None:
         write_soak(res, out)
