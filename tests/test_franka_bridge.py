@@ -150,6 +150,14 @@ def test_a_stop_the_arm_settles_from_ends_where_the_plan_said(stop_run):
         assert abs(m["measured_mm"] - m["planned_mm"]) < 1.0 + 0.01 * m["planned_mm"], m
 
 
+def test_a_run_leaves_no_planning_process_behind(stop_run):
+    # The rehearsals' and the phases' supervisors are closed: their planning processes ended
+    # before the run returned, not whenever a collection finds them (perhaps inside a cycle).
+    import multiprocessing
+
+    assert [p for p in multiprocessing.active_children() if p.name == "safestop-stop-planning"] == []
+
+
 def test_the_summary_reports_the_time_per_cycle(stop_run):
     _, _, s = stop_run
     for k in ("update_us_median", "update_us_p99", "cycle_us_median", "missed_cycles", "longest_period_ms"):

@@ -335,3 +335,13 @@ def test_soak_command_line_prints_the_parts_of_the_calls_over_the_budget(tmp_pat
     assert "    parts: fast" in capsys.readouterr().out
     s = json.loads((out / "summary.json").read_text())
     assert s["update_time_us"]["parts_mean_us"]["compiled_moving"] >= 0.0
+
+
+def test_each_task_closes_its_supervisor_when_it_ends(monkeypatch):
+    from safestop.supervisor.supervisor import Supervisor
+
+    closed = []
+    close = Supervisor.close
+    monkeypatch.setattr(Supervisor, "close", lambda self: (closed.append(self), close(self))[1])
+    res = Soak(parse_config(short_tasks()), seed=3, sample_every=1.0).run(5.0 / 3600.0)
+    assert len(closed) == len(res.tasks) >= 2 and len(set(map(id, closed))) == len(closed)

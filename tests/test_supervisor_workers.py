@@ -121,3 +121,47 @@ def test_the_ring_gives_back_every_message_it_took_in_order_and_refuses_only_whe
 def test_the_ring_refuses_a_message_larger_than_half_of_it():
     with pytest.raises(ValueError, match="does not fit"):
         _Ring(256).put(bytes(200))
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="the process worker forks")
+def test_a_dropped_supervisor_does_not_wait_for_its_planning_process():
+    # The child is stopped (SIGSTOP), so it cannot end: close() waits 2 s for it, then ends it.
+    # A supervisor dropped without close() is finalized by a collection, which may run inside
+    # another supervisor's cycle: that must tell the child to end and return at once.
+    import gc
+    import os
+    import signal
+
+    from safestop.factory import make_supervisor
+    from safestop.paths.quintic_path import QuinticPath
+    from safestop.robot.panda import PANDA_READY, build_panda
+
+    robot = build_panda()
+
+    def supervisor():
+        return make_supervisor(robot, QuinticPath(np.array([PANDA_READY, PANDA_READY + 0.05])), duration=1.0,
+                               worker="process")
+
+    sup = supervisor()
+    child = sup._ahead.worker._proc
+    os.kill(child.pid, signal.SIGSTOP)
+    try:
+        t0 = time.perf_counter()
+        del sup
+        gc.collect()
+        dropped = time.perf_counter() - t0
+    finally:
+        os.kill(child.pid, signal.SIGCONT)
+    child.join(timeout=5.0)
+    assert dropped < 0.5 and not child.is_alive()  # it took the message and ended on its own
+    sup = supervisor()
+    child = sup._ahead.worker._proc
+    os.kill(child.pid, signal.SIGSTOP)
+    try:
+        t0 = time.perf_counter()
+        sup.close()  # waits, then ends the child that does not end
+        closed = time.perf_counter() - t0
+    finally:
+        os.kill(child.pid, signal.SIGCONT)
+    child.join(timeout=5.0)  # (its SIGTERM is delivered once it runs again)
+    assert closed >= 1.9 and not child.is_alive()

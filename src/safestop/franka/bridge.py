@@ -174,7 +174,15 @@ def _phases(robot: RobotModel, path: LoadedPath, q_now: np.ndarray, settings: Br
 
 def _rehearse(sup, q: np.ndarray, human: HumanMotion, schedule: tuple[tuple[int, bool], ...]) -> None:
     """Run ``sup`` from ``q`` with ideal tracking: for each (cycles, near) the person is 50 m
-    away, or at the robot's last SSL point (a danger stop)."""
+    away, or at the robot's last SSL point (a danger stop); then close it, so that its planning
+    process has ended before the motion starts."""
+    try:
+        _run_schedule(sup, q, human, schedule)
+    finally:
+        sup.close()
+
+
+def _run_schedule(sup, q: np.ndarray, human: HumanMotion, schedule: tuple[tuple[int, bool], ...]) -> None:
     seen = human.observation(0.0)
     near_point = sup.robot_points(q)[-1]
     near_a = np.broadcast_to(near_point, seen.a.shape).copy()
@@ -345,6 +353,8 @@ def _run_bridge(robot, path, human, host, settings, config):
             arm.stop()
         except Exception:  # noqa: BLE001 - nothing left to stop
             pass
+        for _, phase_sup, _ in phases:
+            phase_sup.close()
     series = rec.series()
     summary = _summary(series, robot, host, stops, errors, completed, wall, phases)
     summary["stop_causes"] = reasons

@@ -301,6 +301,9 @@ class Soak:
                 self._violate("torque_ratio_above_limit", t_end,
                               f"task {task.index}: stop at {stop.t_start:.3f} s, torque ratio "
                               f"{v.worst_torque_ratio:.4f}")
+        # Its planning process ends now, not with the collection that finds the supervisor: a
+        # task later, its idle polls beside the next task's all that time.
+        sup.close()
         return {
             "task": task.index, "seed": task.seed, "t_start": task.t0, "t_end": t_end,
             "duration": t_end - task.t0, "completed": completed, "stops": int(sup.n_stops),

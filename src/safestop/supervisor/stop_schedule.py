@@ -325,8 +325,9 @@ class AheadStops:
             self.counters = entry.counters
         self.worker.start()
 
-    def close(self) -> None:
-        self.worker.close()
+    def close(self, wait: bool = True) -> None:
+        """Close the worker (``wait``: :meth:`PlanningWorker.close`'s)."""
+        self.worker.close(wait)
 
 
 __all__ += ["AheadStops"]

@@ -456,7 +456,9 @@ class Supervisor:
                 self._ahead.prime(self._resume_law(0.0))
             else:
                 self._ahead.prime(self.law.shifted(-law_start(self.law)))
-            weakref.finalize(self, self._ahead.close)
+            # A supervisor dropped without close(): its worker is told to end, without waiting
+            # for it (the collection that finalizes it may run inside another one's cycle).
+            weakref.finalize(self, self._ahead.close, False)
             self._warm_up()
         if fast_cycle:
             self.fast_cycle_refusal = fast_refusal(self, Supervisor)

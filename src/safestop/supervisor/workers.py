@@ -65,8 +65,10 @@ class PlanningWorker(ABC):
         """Get ready to plan (at set-up: a worker that needs a process or a thread starts it
         here, not in the first cycle)."""
 
-    def close(self) -> None:  # noqa: B027 - most workers have nothing to stop
-        """Stop planning (the worker can be dropped afterwards)."""
+    def close(self, wait: bool = True) -> None:  # noqa: B027 - most workers have nothing to stop
+        """Stop planning (the worker can be dropped afterwards). With ``wait`` False, ask the
+        worker to end and return at once: what a supervisor's finalizer does, which a garbage
+        collection may run inside another supervisor's cycle."""
 
     def plan_now(self, jobs: list[PlanJob]) -> list[ScheduledStop]:
         """Plan ``jobs`` in the caller's thread (at set-up, before the first cycle)."""
@@ -155,11 +157,12 @@ class ThreadWorker(PlanningWorker):
     def cancel_before(self, generation):
         self._oldest = max(self._oldest, generation)
 
-    def close(self):
+    def close(self, wait=True):
         self._closed = True
         if self._thread is not None:
             self._jobs.put(None)
-            self._thread.join(timeout=5.0)
+            if wait:
+                self._thread.join(timeout=5.0)
 
 
 #: How many results :meth:`ProcessWorker.poll` takes in per cycle.
@@ -461,12 +464,16 @@ class ProcessWorker(PlanningWorker):
         """Whether the child process runs."""
         return self._proc is not None and self._proc.is_alive()
 
-    def close(self):
+    def close(self, wait=True):
         if self._closed:
             return
         self._closed = True
         if self._proc is not None:
             self._send(pickle.dumps(None))
+            if not wait:
+                # The child ends at the message, within IDLE_POLL, or when this process does;
+                # multiprocessing reaps it at its next start of a process.
+                return
             self._proc.join(timeout=2.0)
             if self._proc.is_alive():
                 self._proc.terminate()
