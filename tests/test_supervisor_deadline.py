@@ -237,3 +237,48 @@ def test_closing_the_supervisor_ends_its_planning_process(make):
     assert isinstance(worker, ProcessWorker) and worker.alive
     sup.close()
     assert not worker.alive
+
+
+class _WireWorker(InlineWorker):
+    """Plans in the cycle, its results crossing the process worker's wire format (their stops
+    unpickled when first read); ``stalled``: it delivers nothing more (a starved planner)."""
+
+    stalled = False
+
+    def poll(self):
+        if self.stalled:
+            return []
+        if not hasattr(self, "_dec"):
+            from safestop.supervisor import wire
+
+            table = wire.shared_table(self._shared)
+            self._enc = wire.ResultEncoder({id(o): k for k, o in enumerate(table)})
+            self._dec = wire.ResultDecoder(table)
+        return [self._dec.decode(self._enc.encode(r)) for r in super().poll()]
+
+
+def test_a_late_plan_finds_the_stop_it_executes_already_unpickled(make, monkeypatch):
+    # Once the planner stalls, the compiled cycles that see the next instant's stop missing read
+    # their own: the cycle that is late executes it without unpickling anything.
+    from safestop.supervisor import wire
+
+    loads, calls = wire.loads, []
+    monkeypatch.setattr(wire, "loads", lambda *a: (calls.append(k), loads(*a))[1])
+    w = _WireWorker()
+    sup = make(worker=w, approach="quintic")
+    q = sup.path.q(0.0)
+    for k in range(400):
+        t = T0 + k * DT
+        if k == 200:
+            w.stalled = True
+            fast = sup.n_fast_cycles
+        out = sup.update(t, _far(t), q)  # (the measured state: the compiled cycle takes it)
+        d, q = out.diagnostics, out.command.q
+        if d.cause is StopCause.PLANNING_LATE:
+            assert k > 200 and d.state is State.REACTING and sup.n_late_plans == 1
+            assert sup.n_fast_cycles - fast == k - 200  # every cycle in between compiled
+            assert calls and all(200 <= c < k for c in calls[-1:])  # read after the stall, before now
+            assert k not in calls
+            return
+        assert d.state is State.MOVING
+    pytest.fail("the plan was never late")

@@ -147,13 +147,17 @@ def test_a_dropped_supervisor_does_not_wait_for_its_planning_process():
     os.kill(child.pid, signal.SIGSTOP)
     try:
         t0 = time.perf_counter()
+        gc.collect()  # what a collection costs a loaded test process without the supervisor's end
+        base = time.perf_counter() - t0
+        t0 = time.perf_counter()
         del sup
         gc.collect()
         dropped = time.perf_counter() - t0
     finally:
         os.kill(child.pid, signal.SIGCONT)
     child.join(timeout=5.0)
-    assert dropped < 0.5 and not child.is_alive()  # it took the message and ended on its own
+    # (waiting for the stopped child would take 2 s more than the collection)
+    assert dropped < base + 1.0 and not child.is_alive()  # it took the message and ended on its own
     sup = supervisor()
     child = sup._ahead.worker._proc
     os.kill(child.pid, signal.SIGSTOP)

@@ -69,7 +69,9 @@ from safestop.supervisor.supervisor import HumanObservation, State, Supervisor
 
 #: Log-spaced histogram of cycle times (1 us to 10 s) for whole-run percentiles in constant memory.
 _HIST_EDGES = np.logspace(-6, 1, 701)
-_MAX_LOGGED = 50
+#: The calls over the budget in own time that the summary lists (the first ones): 50 were all
+#: one task's in a soak whose planning fell behind, the other 46 unseen.
+_MAX_LOGGED = 200
 
 
 #: ``resource.RUSAGE_THREAD`` (Linux), looked up once: the loop asks twice per cycle.

@@ -801,6 +801,11 @@ class Supervisor:
             nxt = sch.entries.get(j + 1)
             if nxt is not None and nxt.plan is not None:
                 nxt.plan.stop  # noqa: B018
+        elif j + 1 not in sch.entries:
+            # The planning process is behind: should the next instant's stop still be missing in
+            # its cycle, that cycle fails safe on this check's stop (planning late), so it is
+            # read now. Unpickled there, cold, it cost that cycle 110-250 us (a 1 h soak).
+            e.plan.stop  # noqa: B018
         return out
 
     def _fast_decision(self, t: float, human, q, o: list, e: ScheduledStop, start: float, law, cmd: Command,
