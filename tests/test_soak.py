@@ -213,7 +213,7 @@ def test_the_calls_over_the_budget_are_logged_with_the_floor_around_them():
     res = Soak(parse_config(d), seed=3, sample_every=0.5, floor_us=5.0).run(1.2 / 3600.0)
     u = res.summary["update_time_us"]
     log = u["own_over_budget_calls"]
-    assert u["own_over_budget"] == res.summary["cycles"] and len(log) == soak_runner._MAX_LOGGED
+    assert u["own_over_budget"] == res.summary["cycles"] and len(log) == soak_runner._MAX_OVER_LOGGED
     assert [e["t"] for e in log] == pytest.approx([k * 1e-3 for k in range(len(log))])
     for e in log:
         assert e["own_us"] > 1.0 and e["wall_us"] > 0 and e["state_after"] in {"moving", "reacting", "stopping",

@@ -60,7 +60,6 @@ class Phases:
     def __init__(self) -> None:
         #: Wall time of each part so far [ns].
         self.ns: dict[str, int] = dict.fromkeys(PARTS, 0)
-        self._restore: list[Callable[[], None]] = []
 
     def _timed(self, fn: Callable, part: str) -> Callable:
         ns, clock = self.ns, time.perf_counter_ns

@@ -69,9 +69,11 @@ from safestop.supervisor.supervisor import HumanObservation, State, Supervisor
 
 #: Log-spaced histogram of cycle times (1 us to 10 s) for whole-run percentiles in constant memory.
 _HIST_EDGES = np.logspace(-6, 1, 701)
+#: The first invariant violations that the summary lists.
+_MAX_LOGGED = 50
 #: The calls over the budget in own time that the summary lists (the first ones): 50 were all
 #: one task's in a soak whose planning fell behind, the other 46 unseen.
-_MAX_LOGGED = 200
+_MAX_OVER_LOGGED = 200
 
 
 #: ``resource.RUSAGE_THREAD`` (Linux), looked up once: the loop asks twice per cycle.
@@ -530,7 +532,7 @@ class Soak:
                     gc_calls += g.size
                     gc_over += int(np.count_nonzero(g > budget))
                     gc_max = max(gc_max, float(np.nanmax(g, initial=0.0)))
-                    for i in np.flatnonzero(o > budget)[:_MAX_LOGGED - len(over_log)]:
+                    for i in np.flatnonzero(o > budget)[:_MAX_OVER_LOGGED - len(over_log)]:
                         # Each call over the budget in own time, with the floor's calls around it:
                         # slow too, the machine was; fast, the call was.
                         over_log.append({
