@@ -300,13 +300,13 @@ def test_the_parts_of_an_update_find_a_slow_hand_over(monkeypatch):
         return poll(self)
 
     monkeypatch.setattr(InlineWorker, "poll", slow_poll)
-    loads = wire.loads
+    read = wire.read_stop
     d = short_tasks()
     d["supervisor"]["budget"] = 250e-6
     cfg = library_supervisor(parse_config(d))  # the compiled cycle, its stops planned ahead (inline)
     u = Soak(cfg, seed=3, sample_every=0.5, phases=True, start_at_rest=True).run(1.0 / 3600.0).summary[
         "update_time_us"]
-    assert wire.loads is loads  # the timed loads is gone with the run
+    assert wire.read_stop is read  # the timed read is gone with the run
     slowed = [e for e in u["own_over_budget_calls"] if e["parts_us"].get("poll", 0.0) >= slow * 1e6]
     assert len(slowed) >= 5
     for e in slowed:

@@ -241,7 +241,7 @@ def test_closing_the_supervisor_ends_its_planning_process(make):
 
 class _WireWorker(InlineWorker):
     """Plans in the cycle, its results crossing the process worker's wire format (their stops
-    unpickled when first read); ``stalled``: it delivers nothing more (a starved planner)."""
+    read when first read); ``stalled``: it delivers nothing more (a starved planner)."""
 
     stalled = False
 
@@ -257,13 +257,13 @@ class _WireWorker(InlineWorker):
         return [self._dec.decode(self._enc.encode(r)) for r in super().poll()]
 
 
-def test_a_late_plan_finds_the_stop_it_executes_already_unpickled(make, monkeypatch):
+def test_a_late_plan_finds_the_stop_it_executes_already_read(make, monkeypatch):
     # Once the planner stalls, the compiled cycles that see the next instant's stop missing read
-    # their own: the cycle that is late executes it without unpickling anything.
+    # their own: the cycle that is late executes it without reading any stop.
     from safestop.supervisor import wire
 
-    loads, calls = wire.loads, []
-    monkeypatch.setattr(wire, "loads", lambda *a: (calls.append(k), loads(*a))[1])
+    read, calls = wire.read_stop, []
+    monkeypatch.setattr(wire, "read_stop", lambda *a: (calls.append(k), read(*a))[1])
     w = _WireWorker()
     sup = make(worker=w, approach="quintic")
     q = sup.path.q(0.0)

@@ -355,8 +355,8 @@ class _Far:
         return type("SSLs", (), {"a": a, "b": a + [0.0, 0.0, 0.5], "radius": np.array([0.2, 0.12])})
 
 
-def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypatch):
-    # With the planning process, a planned stop is unpickled when first read. The cycle that
+def test_the_cycle_that_reaches_the_paths_end_reads_no_stop(world, monkeypatch):
+    # With the planning process, a planned stop is read from its bytes when first read. The cycle that
     # reaches the end runs in Python and reports the last check, with its stop: the cycles
     # before it read that stop already, so that this cycle does not pay for it.
     import time
@@ -370,8 +370,8 @@ def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypat
     path = make_generator(cfg, model).sample(0).path
     sup = make_supervisor(model, path, make_constraints(cfg, model, "paper"), config=cfg, worker="process")
     calls = []
-    real = wire.loads
-    monkeypatch.setattr(wire, "loads", lambda *a: calls.append(1) or real(*a))
+    real = wire.read_stop
+    monkeypatch.setattr(wire, "read_stop", lambda *a: calls.append(1) or real(*a))
     try:
         q = np.asarray(path.q(0.0), dtype=float)
         person = _Far()
@@ -389,7 +389,7 @@ def test_the_cycle_that_reaches_the_paths_end_unpickles_no_stop(world, monkeypat
             assert out.diagnostics.cause in (StopCause.NONE, StopCause.PLANNING_LATE), out.diagnostics
             time.sleep(max(t0 + (k + 1) * PERIOD - time.perf_counter(), 0.0))
         assert out.diagnostics.state is State.DONE
-        assert len(calls) == n_before, "the cycle that reached the end unpickled a stop"
+        assert len(calls) == n_before, "the cycle that reached the end read a stop"
         assert calls  # (the process worker's stops do come pickled)
         assert np.array_equal(out.command.q, path.q(1.0)) and np.array_equal(out.command.qd, np.zeros(model.nq))
         assert sup.n_fast_cycles > 0.9 * k

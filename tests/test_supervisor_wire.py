@@ -1,5 +1,5 @@
 """The planning process's messages: every result and job crosses with its values, and a result's
-stop is unpickled only when it is read."""
+stop is read only when something reads it."""
 
 from __future__ import annotations
 
@@ -101,7 +101,7 @@ def test_every_result_crosses_with_its_values_in_a_sequence(results):
             assert type(back.plan.t_s) is float and type(back.generation) is int
 
 
-def test_a_planned_stop_is_unpickled_only_when_read():
+def test_a_planned_stop_is_read_only_when_read():
     r = ScheduledStop(3, 7, 0.5, 0.2, 0.1, 0.0,
                       PlannedStop(None, _Stop(PATH, 0.4, np.ones(3)), 0.4, 0.39, False, NO_REASON, None, True, 0.01,
                                   0.39, False, 1e-4),

@@ -8,7 +8,7 @@ the totals before and after each update, and for a call over the budget keeps th
 the parts that took the time, and the rest (the update's own lines between them).
 
 The parts nest as the calls do (``refill`` holds ``submit`` and ``poll``, ``poll`` holds
-``decode``); ``unpickle`` is a stop read for the first time (``wire.ReceivedPlan.stop``). The
+``decode``); ``read_stop`` is a stop read for the first time (``wire.read_stop``). The
 wrappers cost the update some microseconds, so a soak with them is a diagnosis, not the
 soak of record.
 """
@@ -42,7 +42,7 @@ _WRAPPED = (
     ("_ahead.worker._decoder", "decode", "decode"),
 )
 #: Every part, in the order of the log.
-PARTS = tuple(p for _, _, p in _WRAPPED) + ("unpickle",)
+PARTS = tuple(p for _, _, p in _WRAPPED) + ("read_stop",)
 
 
 def _owner(obj, path: str):
@@ -87,14 +87,14 @@ class Phases:
             setattr(owner, attr, self._timed(fn, part))
 
     @contextlib.contextmanager
-    def unpickling(self) -> Iterator[None]:
-        """Time ``wire.loads`` (a stop's first read) while the context lasts."""
-        loads = wire.loads
-        wire.loads = self._timed(loads, "unpickle")
+    def stop_reads(self) -> Iterator[None]:
+        """Time ``wire.read_stop`` (a stop's first read) while the context lasts."""
+        read = wire.read_stop
+        wire.read_stop = self._timed(read, "read_stop")
         try:
             yield
         finally:
-            wire.loads = loads
+            wire.read_stop = read
 
     def since(self, before: dict[str, int]) -> dict[str, float]:
         """The parts' wall times [us] since the copy ``before`` of :attr:`ns`, those that took any."""

@@ -408,7 +408,7 @@ class Soak:
 
             bar = tqdm(total=round(n_total * dt), unit="s sim", desc=f"soak {self.approach}", file=sys.stderr)
         with collector(self.gc_mode), Collections() as gcs, \
-                (parts.unpickling() if parts is not None else contextlib.nullcontext()):
+                (parts.stop_reads() if parts is not None else contextlib.nullcontext()):
             wall0 = time.perf_counter()
             self._last_clock = (wall0, time.process_time())
             task: _Task | None = None

@@ -8,8 +8,10 @@ periods), so the usual result is laid out for that:
 
 - a fixed header read with one :meth:`struct.Struct.unpack_from` (the path state, the stop's
   duration and flags, the planning counters) and the robot SSLs' S_s as doubles;
-- the stop itself, pickled, and unpickled only when something reads it (:class:`ReceivedPlan`):
-  most planned stops are never executed, and an ordinary cycle needs the figures only;
+- the stop itself, read only when something reads it (:class:`ReceivedPlan`, :func:`read_stop`):
+  most planned stops are never executed, and an ordinary cycle needs the figures only. A stop
+  crosses as its attributes' bytes (:mod:`safestop.supervisor.flat`: the cycle that reads it
+  runs no unpickler), or pickled when it is not flat;
 - anything rarer (a solver fault, a fallback, a change of the fallback counts) in a pickle
   after them.
 
@@ -29,6 +31,7 @@ from dataclasses import fields
 import numpy as np
 
 from safestop.supervisor.causes import NO_REASON, StopCause
+from safestop.supervisor.flat import DTYPES, TAG_FLAT, FlatDecoder, FlatEncoder
 from safestop.supervisor.planning import PlannedStop
 from safestop.supervisor.stop_schedule import ScheduledStop
 from safestop.timing.laws import NominalLaw, ResumeLaw
@@ -43,7 +46,7 @@ def shared_table(shared: tuple) -> tuple:
 
 #: The dtypes of the arrays in results, sent as their index (a dtype costs more to unpickle than
 #: its array; looked up by equality: an array made by compiled code has its own equal instance).
-_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_))
+_DTYPES = DTYPES
 _DTYPE_INDEX = {d: k for k, d in enumerate(_DTYPES)}
 
 
@@ -92,17 +95,28 @@ def loads(data, table: tuple):
     return SharedUnpickler(io.BytesIO(data), table).load()
 
 
+#: The tag of a stop that crosses pickled (a flat one's are :mod:`safestop.supervisor.flat`'s).
+TAG_PICKLE = b"P"
+
+
+def read_stop(blob: bytes, reader: FlatDecoder):
+    """A planned stop from its bytes: its first read, in the cycle that may execute it."""
+    if blob[:1] == TAG_FLAT:
+        return reader.decode(blob)
+    return loads(blob[1:], reader.table)
+
+
 class ReceivedPlan(PlannedStop):
     """A :class:`~safestop.supervisor.planning.PlannedStop` from the planning process whose
-    stop is unpickled when it is first read. Equal to the plan it was sent as; it pickles as
-    a plain ``PlannedStop``."""
+    stop is read from its bytes (:func:`read_stop`) when it is first read. Equal to the plan it
+    was sent as; it pickles as a plain ``PlannedStop``."""
 
     @property
     def stop(self):
         d = self.__dict__
         blob = d.pop("_blob", None)
         if blob is not None:
-            d["_stop"] = loads(blob, d.pop("_table"))
+            d["_stop"] = read_stop(blob, d.pop("_reader"))
         return d["_stop"]
 
     @stop.setter
@@ -145,6 +159,7 @@ class ResultEncoder:
     def __init__(self, ids: dict[int, int]) -> None:
         self._ids = ids
         self._counts: dict | None = None
+        self._flat = FlatEncoder(ids)
 
     def encode(self, r: ScheduledStop) -> bytes:
         p, c, s = r.plan, r.counters, r.stopping_distance
@@ -159,7 +174,9 @@ class ResultEncoder:
         flags = ((_FLAGGED if p.flagged else 0) | (_VERIFIED if p.verified else 0)
                  | (_KEEP_BRAKING if p.keep_braking else 0) | (_KEPT_BRAKING if r.kept_braking else 0)
                  | (_EXTRA if has_extra else 0))
-        stop = dumps(p.stop, self._ids)
+        stop = self._flat.encode(p.stop)
+        if stop is None:
+            stop = TAG_PICKLE + dumps(p.stop, self._ids)
         head = _HEAD.pack(_TAG_RESULT, flags, s.size, r.generation, r.index, r.brake_time, r.gamma, r.gamma_dot,
                           r.gamma_ddot, r.seconds, p.t_s, p.t_solver, p.verify_added, p.t_approach, p.seconds,
                           c["n_flagged"], c["n_fallbacks"], c["n_solver_faults"], c["n_dense_checks"],
@@ -177,6 +194,7 @@ class ResultDecoder:
     def __init__(self, table: tuple) -> None:
         self._table = table
         self._counts: dict = {}
+        self._flat = FlatDecoder(table)
 
     def decode(self, data: bytes) -> ScheduledStop:
         if data[:1] != _TAG_RESULT:
@@ -192,7 +210,9 @@ class ResultDecoder:
                 self._counts = counts
         plan = ReceivedPlan.__new__(ReceivedPlan)
         # (a frozen dataclass: its fields set as its __init__ would, the stop left as its bytes)
-        plan.__dict__.update(problem=None, _blob=data[at:at + n_stop], _table=self._table, t_s=t_s,
+        # (a stop's new layout is learnt now, whether or not the stop is ever read: later ones use it)
+        blob = self._flat.learn(data[at:at + n_stop])
+        plan.__dict__.update(problem=None, _blob=blob, _reader=self._flat, t_s=t_s,
                              t_solver=t_solver, flagged=bool(flags & _FLAGGED), fault=fault, fallback=fallback,
                              verified=bool(flags & _VERIFIED), verify_added=added, t_approach=t_approach,
                              keep_braking=bool(flags & _KEEP_BRAKING), seconds=p_seconds)
@@ -264,5 +284,5 @@ def decode_message(data: bytes):
     return pickle.loads(data)
 
 
-__all__ = ["ReceivedPlan", "ResultDecoder", "ResultEncoder", "SharedPickler", "SharedUnpickler", "decode_message",
-           "encode_cancel", "encode_jobs", "shared_table"]
+__all__ = ["TAG_PICKLE", "ReceivedPlan", "ResultDecoder", "ResultEncoder", "SharedPickler", "SharedUnpickler",
+           "decode_message", "encode_cancel", "encode_jobs", "read_stop", "shared_table"]
