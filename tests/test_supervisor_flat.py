@@ -37,6 +37,18 @@ class _OwnState:
         return {"x": 1}
 
 
+class _Base:
+    __slots__ = ("hidden",)
+
+
+class _SlotsInABase(_Base):
+    """An instance with a ``__dict__`` too, but ``hidden`` is not in it."""
+
+
+class _ADict(dict):
+    """Its items are not in its ``__dict__``."""
+
+
 def _same(a, b) -> bool:
     """The same value and type, arrays by dtype, shape and value, objects by their attributes."""
     if type(a) is not type(b):
@@ -132,6 +144,14 @@ def test_an_object_that_is_not_flat_crosses_pickled(attr):
     obj = _thing({"t_s": 0.4, "x": attr})
     assert FlatEncoder(IDS).encode(obj) is None
     assert FlatEncoder(IDS).encode(_Slotted()) is None and FlatEncoder(IDS).encode(_OwnState()) is None
+
+
+def test_an_object_whose_state_is_not_all_in_its_dict_crosses_pickled():
+    a, b = _SlotsInABase(), _ADict(k=1.0)
+    a.hidden, a.x, b.x = 1.0, 2.0, 3.0
+    for obj in (a, b):
+        assert FlatEncoder(IDS).encode(obj) is None
+        assert FlatEncoder(IDS).encode(_thing({"inner": obj})) is None
 
 
 def test_an_array_held_twice_crosses_pickled():

@@ -1,9 +1,10 @@
 """Objects as the bytes of their attributes: how a planned stop crosses from the planning process.
 
 The control cycle reads a stop from the planning process when it may execute it (a decision near,
-a plan late). Unpickling one took that cycle 60-220 us when the unpickler's code was cold, as it is
-after a control loop's sleep; one struct and the arrays' views here take 20-110 us in the same
-conditions, 2-3x less (``benchmarks/bench_stop_read.py``).
+a plan late), once in a while, so the code that reads it is cold there. Unpickling one took
+163-229 us so (medians per approach, 20 ms between reads); one struct and the arrays' views here
+take 104-161 us, and 3-9 us warm against 5-14 (``benchmarks/bench_stop_read.py``). Cold, each call
+into a library costs some 20 us on the project's VMs whatever it does: fewer calls is the gain.
 
 An object is *flat* when its class keeps its state in ``__dict__`` and pickles by default, and each
 attribute is a float, an int, a bool, None, a str, one of the shared objects (both processes hold
@@ -45,9 +46,13 @@ MAX_LAYOUTS = 64
 
 
 def _flat_class(cls: type) -> bool:
-    """Whether ``cls`` pickles by its ``__dict__``: no slots, no reduction or state of its own."""
-    return ("__slots__" not in cls.__dict__ and cls.__reduce_ex__ is object.__reduce_ex__
-            and cls.__reduce__ is object.__reduce__
+    """Whether ``cls`` pickles by its ``__dict__`` alone: no slots with names in its bases, no
+    built-in base (a dict's items, a float's value are not in ``__dict__``), no reduction or
+    state of its own."""
+    for c in cls.__mro__[:-1]:  # (all but object)
+        if c.__module__ == "builtins" or c.__dict__.get("__slots__", ()):
+            return False
+    return (cls.__reduce_ex__ is object.__reduce_ex__ and cls.__reduce__ is object.__reduce__
             and getattr(cls, "__getstate__", None) is getattr(object, "__getstate__", None)
             and getattr(cls, "__setstate__", None) is None and getattr(cls, "__getnewargs_ex__", None) is None
             and getattr(cls, "__getnewargs__", None) is None)
