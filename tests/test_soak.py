@@ -345,3 +345,23 @@ def test_each_task_closes_its_supervisor_when_it_ends(monkeypatch):
     monkeypatch.setattr(Supervisor, "close", lambda self: (closed.append(self), close(self))[1])
     res = Soak(parse_config(short_tasks()), seed=3, sample_every=1.0).run(5.0 / 3600.0)
     assert len(closed) == len(res.tasks) >= 2 and len(set(map(id, closed))) == len(closed)
+
+
+@pytest.mark.parametrize("rest_in_period", ["mean", "stop"])
+def test_a_stop_shorter_than_a_period_leaves_the_arm_at_rest_only_with_its_mean_command(rest_in_period):
+    # The library supervisor, approach (3), paper limits, seed 0: at 43.2 s a time-optimal stop
+    # of 2.6 ms, then one shorter than a period. Commanding the stop's own deceleration for the
+    # last period drives the plant past rest (0.91 rad/s, a latched rest fault: the robot stays
+    # at rest); the mean acceleration over that period lands it at rest and the tasks go on. The
+    # plant and the soak's invariants judge, not the supervisor's own check.
+    from safestop.factory import library_supervisor
+
+    cfg = library_supervisor(default_config())
+    cfg = cfg.model_copy(update={"supervisor": cfg.supervisor.model_copy(update={"rest_in_period": rest_in_period})})
+    res = Soak(cfg, approach="time_optimal", seed=0, sample_every=5.0, start_at_rest=True,
+               stuck_after=3.0).run(50.0 / 3600.0)
+    inv = res.summary["invariants"]
+    if rest_in_period == "mean":
+        assert inv["ok"] and res.summary["tasks_completed"] >= 4
+    else:
+        assert inv["state_stuck"] >= 1 and res.summary["tasks_completed"] == 3

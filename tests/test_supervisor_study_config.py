@@ -44,6 +44,7 @@ def test_the_study_configuration_sets_the_papers_behaviour():
     s = make_supervisor_settings(default_config())
     assert s.start_stopped is False and s.fallback == "t_max" and s.verified_stops is False
     assert s.tracking_limit is None and s.rest_speed_limit is None and s.human_speed_max is None
+    assert s.rest_in_period == "stop"  # (the stop's own acceleration, sampled as the paper does)
 
 
 def test_the_study_configuration_is_the_paper_preset_and_the_library_one_the_defaults():
@@ -59,7 +60,7 @@ def test_the_study_configuration_is_the_paper_preset_and_the_library_one_the_def
     paper = SupervisorSettings.paper()
     changed = {f.name for f in fields(SupervisorSettings) if getattr(paper, f.name) != getattr(lib, f.name)}
     assert changed == {"start_stopped", "fallback", "verified_stops", "planning", "tracking_limit", "rest_speed_limit",
-                       "human_speed_max", "separation"}
+                       "human_speed_max", "separation", "rest_in_period"}
     # ... and in the separation, only in how S_h takes the person's speed.
     assert dataclasses.replace(paper.separation, speed_model="iso13855") == lib.separation
 

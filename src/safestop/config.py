@@ -365,6 +365,8 @@ class SupervisorConfig(_Strict):
     plan_spacing: int = Field(_LIBRARY.plan_spacing, ge=1)
     plan_horizon: float = Field(_LIBRARY.plan_horizon, gt=0)
     watchdog_periods: int = Field(_LIBRARY.watchdog_periods, ge=1)
+    # The command of a stop's last period: its mean acceleration (the library's) or the stop's own.
+    rest_in_period: Literal["mean", "stop"] = _PAPER.rest_in_period
     extrapolated_cycles: int = Field(_LIBRARY.extrapolated_cycles, ge=0)
     budget: float = Field(_LIBRARY.budget, gt=0)
 

@@ -83,7 +83,7 @@ def make_supervisor_settings(cfg: Config, duration: float | None = None) -> Supe
                               human_speed_window=s.human_speed_window, human_speed_memory=s.human_speed_memory,
                               human_noise_factor=s.human_noise_factor, planning=s.planning,
                               plan_spacing=s.plan_spacing, plan_horizon=s.plan_horizon,
-                              watchdog_periods=s.watchdog_periods,
+                              watchdog_periods=s.watchdog_periods, rest_in_period=s.rest_in_period,
                               extrapolated_cycles=s.extrapolated_cycles, budget=s.budget)
 
 
@@ -97,7 +97,7 @@ def library_supervisor(cfg: Config) -> Config:
         start_stopped=lib.start_stopped, fallback=lib.fallback, verified_stops=lib.verified_stops,
         planning=lib.planning, speed_model=lib.separation.speed_model,
         tracking_monitor=lib.tracking_limit is not None, rest_monitor=lib.rest_speed_limit is not None,
-        human_speed_monitor=lib.human_speed_max is not None))
+        human_speed_monitor=lib.human_speed_max is not None, rest_in_period=lib.rest_in_period))
     return cfg.model_copy(update={"supervisor": s})
 
 

@@ -51,6 +51,7 @@ COMPILED: dict[str, dict[str, Rule]] = {
         "plan_spacing": _any("used only when the stops are planned ahead, which the loop refuses"),
         "plan_horizon": _any("used only when the stops are planned ahead, which the loop refuses"),
         "watchdog_periods": _any("the loop calls at every period: its clock never jumps"),
+        "rest_in_period": _only("stop", "the command of a stop's last period"),
         "extrapolated_cycles": _any("the loop calls at every period: its clock never jumps"),
         "budget": _any("counted by the latency measures, not by the cycle"),
     },

@@ -118,6 +118,7 @@ SUPPORTED: dict[str, dict[str, Rule]] = {
         "plan_spacing": any_value(_PLANNED),
         "plan_horizon": any_value(_PLANNED),
         "watchdog_periods": any_value("the watchdog's limit, read in the fast path's time check"),
+        "rest_in_period": any_value("applied to the braking call's command after it, as in Python"),
         "extrapolated_cycles": any_value(_PYTHON + " (a late call)"),
         "budget": any_value("counted by the latency measures, not by the cycle"),
     },

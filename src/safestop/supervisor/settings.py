@@ -95,6 +95,12 @@ class SupervisorSettings:
     watchdog_periods
         A call more than this many periods after the last one starts a fail-safe stop (a late
         call) and re-bases the motion on the caller's clock.
+    rest_in_period
+        The command of a stopping cycle whose stop comes to rest before the next cycle:
+        ``"mean"`` (safe default) commands the mean acceleration over the period, -qd / period,
+        so that a plant or a drive that holds the command for the period lands at rest; ``"stop"``
+        (the paper's sampling) commands the stop's acceleration at t, which, held past the rest,
+        drives the arm on the other way (docs/method.md, "The last period of a stop").
     extrapolated_cycles
         How many missed cycles the robot's own controller bridges by extrapolating the motion
         (libfranka: constant acceleration over lost packets, up to 19 before it ends the motion
@@ -134,6 +140,7 @@ class SupervisorSettings:
     plan_horizon: float = 0.05
     # Three missed periods: below t_r = 5 ms, so the last passed check's stop is still ahead.
     watchdog_periods: int = 3
+    rest_in_period: str = "mean"
     extrapolated_cycles: int = 0
     budget: float = 5e-4
 
@@ -148,10 +155,12 @@ class SupervisorSettings:
         return cls(**{"start_stopped": False, "fallback": "t_max", "verified_stops": False, "planning": "in_cycle",
                       "separation": SeparationParameters(),
                       "tracking_limit": None,
-                      "rest_speed_limit": None, "human_speed_max": None, **kw})
+                      "rest_speed_limit": None, "human_speed_max": None, "rest_in_period": "stop", **kw})
 
     def __post_init__(self) -> None:
         check_finite_scalar("period", self.period, lo=0.0, lo_open=True)
+        if self.rest_in_period not in ("mean", "stop"):
+            raise ValueError(f"rest_in_period must be 'mean' or 'stop', got {self.rest_in_period!r}")
         check_finite_scalar("nominal_rate", self.nominal_rate, lo=0.0, lo_open=True)
         check_finite_scalar("resume_blend", self.resume_blend, lo=0.0, lo_open=True)
         check_finite_scalar("max_data_age", self.max_data_age, lo=0.0)

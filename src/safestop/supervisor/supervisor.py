@@ -97,6 +97,17 @@ def _record_speed(o: list, mon: HumanSpeedMonitor, solo: PersonSpeed, stamp: flo
     solo.note, solo._peak, solo._peak_t = NOTES[int(o[fc.NOTE])], o[fc.PEAK], o[fc.PEAK_T]
 _CHANGING = (State.REACTING, State.STOPPING, State.RESUMING)
 
+
+def rest_in_period(qd: np.ndarray, qdd: np.ndarray, t: float, t_end: float, period: float) -> np.ndarray:
+    """The acceleration a stopping cycle at ``t`` commands: the stop's ``qdd``, or, when the stop
+    comes to rest before the next cycle (``t_end`` < t + ``period``), the mean acceleration over
+    the period, -qd / period (a new array), which a plant or drive that holds the command for the
+    period follows to rest (``SupervisorSettings.rest_in_period``; docs/method.md)."""
+    if t_end < t + period:
+        return qd * (-1.0 / period)
+    return qdd
+
+
 @dataclass
 class Command:
     """Reference for the tracking controller at this cycle."""
@@ -356,6 +367,7 @@ class Supervisor:
         self.planner = planner
         self.solver = solver
         self.settings = settings or SupervisorSettings()
+        self._mean_last_period = self.settings.rest_in_period == "mean"
         self.t_prev = solver.settings.t_max if t_prev0 is None else float(t_prev0)
         self.state = State.MOVING
         gamma0 = float(gamma0)
@@ -875,6 +887,8 @@ class Supervisor:
         g = o[fc.G]
         self._last_command_q = cq
         self._last_command_gamma = g
+        if self._mean_last_period and self.state is _STOPPING:
+            cqdd = rest_in_period(cqd, cqdd, t, stop.t_end, self.settings.period)
         return SupervisorOutput(Command(cq, cqd, cqdd, g), self._diagnostics(t, False))
 
     def _fast_rest(self, t: float, human, q, qd, a, b, r, stamp: float) -> SupervisorOutput | None:
@@ -1732,6 +1746,8 @@ class Supervisor:
     def _command(self, t: float) -> Command:
         if self.state is State.STOPPING:
             q, qd, qdd = self.stop.state_at(t)
+            if self._mean_last_period:
+                qdd = rest_in_period(qd, qdd, t, self.stop.t_end, self.settings.period)
             return Command(q, qd, qdd, self.stop.path_gamma(t))
         if self.state in (State.STOPPED, State.DONE):
             n = self.robot.nq
