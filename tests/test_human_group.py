@@ -258,3 +258,5 @@ def test_the_person_fields_leave_a_studys_fingerprint_as_it_was_before_them():
 
     assert config_hash(parse_config({}, "t")) == "808160eae3fda85c"
     assert config_hash(parse_config({"human": {"enter": 1.0}}, "t")) != "808160eae3fda85c"
+    # The library's command of a stop's last period changes a run: it changes the fingerprint.
+    assert config_hash(parse_config({"supervisor": {"rest_in_period": "mean"}}, "t")) != "808160eae3fda85c"

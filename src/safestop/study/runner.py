@@ -51,6 +51,8 @@ def config_hash(cfg: Config) -> str:
         del data["supervisor"]["speed_model"]  # the paper's S_h: likewise
     if data.get("supervisor", {}).get("extrapolated_cycles") == 0:
         del data["supervisor"]["extrapolated_cycles"]  # a robot that holds its command: likewise
+    if data.get("supervisor", {}).get("rest_in_period") == "stop":
+        del data["supervisor"]["rest_in_period"]  # the stop's own last command: likewise
     human = data.get("human", {})
     for key, one_person in (("people", None), ("identity", 0), ("enter", None), ("leave", None)):
         if key in human and human[key] == one_person:
