@@ -30,7 +30,8 @@ import numpy as np
 
 #: The dtypes an array may have (sent as their index; any other dtype makes the object pickled).
 DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_))
-_DTYPE_INDEX = {d: k for k, d in enumerate(DTYPES)}
+#: Each dtype's index in :data:`DTYPES` (looked up by equality: compiled code makes its own instances).
+DTYPE_INDEX = {d: k for k, d in enumerate(DTYPES)}
 
 # The kinds of an attribute, and their struct codes ('' for none in the struct).
 _FLOAT, _INT, _BOOL, _SHARED, _NONE, _STR, _ARRAY, _OBJECT, _F64, _I64 = range(10)
@@ -64,10 +65,10 @@ class FlatEncoder:
 
     def __init__(self, ids: dict[int, int]) -> None:
         self._ids = ids
-        self._numbers: dict[tuple, int] = {}
+        self._known: dict[tuple, tuple[int, struct.Struct]] = {}  # layout: its number and struct
         self._classes: dict[type, bool] = {}
 
-    def _layout(self, obj, values: list, codes: list, arrays: list, seen: set) -> tuple | None:
+    def _layout(self, obj, values: list, arrays: list, seen: set) -> tuple | None:
         cls = type(obj)
         ok = self._classes.get(cls)
         if ok is None:
@@ -98,7 +99,7 @@ class FlatEncoder:
             elif t is str:
                 fields.append((key, _STR, v))  # (a str is part of the layout)
             elif t is np.ndarray:
-                dt = _DTYPE_INDEX.get(v.dtype)
+                dt = DTYPE_INDEX.get(v.dtype)
                 if dt is None or id(v) in seen:  # (an array held twice would be read as two)
                     return None
                 seen.add(id(v))
@@ -106,30 +107,30 @@ class FlatEncoder:
                 values.extend(v.shape)
                 arrays.append(v)
             else:
-                sub = self._layout(v, values, codes, arrays, seen)
+                sub = self._layout(v, values, arrays, seen)
                 if sub is None:
                     return None
                 fields.append((key, _OBJECT, sub))
-                continue
-            codes.append("q" * v.ndim if t is np.ndarray else _CODES.get(fields[-1][1], ""))
         return cls, tuple(fields)
 
     def encode(self, obj) -> bytes | None:
         """``obj``'s bytes, or None when it is not flat (or its layout is one too many)."""
-        values, codes, arrays = [], [], []
-        layout = self._layout(obj, values, codes, arrays, set())
+        values, arrays = [], []
+        layout = self._layout(obj, values, arrays, set())
         if layout is None:
             return None
+        known = self._known.get(layout)
+        s = known[1] if known is not None else _struct(layout)
         try:
-            head = struct.pack("<" + "".join(codes), *values)
+            head = s.pack(*values)
         except struct.error:  # (an int beyond 64 bits)
             return None
-        n = self._numbers.get(layout)
-        new = n is None
+        new = known is None
         if new:
-            if len(self._numbers) >= MAX_LAYOUTS:
+            if len(self._known) >= MAX_LAYOUTS:
                 return None
-            n = self._numbers[layout] = len(self._numbers)
+            known = self._known[layout] = (len(self._known), s)
+        n = known[0]
         # Each array's bytes padded to 8, so that every array read is aligned (compiled code wants it).
         body = head + b"".join(a.tobytes() + bytes(-a.nbytes % 8) for a in arrays)
         if new:
@@ -199,11 +200,17 @@ class _Plan:
     __slots__ = ("struct", "arrays", "recipe")
 
     def __init__(self, layout: tuple) -> None:
-        codes: list[str] = []
-        _codes(layout, codes)
-        self.struct = struct.Struct("<" + "".join(codes))
+        self.struct = _struct(layout)
         self.arrays: list = []
         self.recipe = _Recipe(layout, [0], self.arrays)
+
+
+def _struct(layout: tuple) -> struct.Struct:
+    """The struct of a layout's numbers, in the order the encoder lists them (the attributes in
+    order, a held object's inline), for both sides."""
+    codes: list[str] = []
+    _codes(layout, codes)
+    return struct.Struct("<" + "".join(codes))
 
 
 def _codes(layout: tuple, out: list) -> None:
@@ -263,4 +270,4 @@ class FlatDecoder:
         return plan.recipe.build(values, arrays, self.table)
 
 
-__all__ = ["DTYPES", "MAX_LAYOUTS", "TAG_FLAT", "TAG_LAYOUT", "FlatDecoder", "FlatEncoder"]
+__all__ = ["DTYPES", "DTYPE_INDEX", "MAX_LAYOUTS", "TAG_FLAT", "TAG_LAYOUT", "FlatDecoder", "FlatEncoder"]

@@ -31,7 +31,7 @@ from dataclasses import fields
 import numpy as np
 
 from safestop.supervisor.causes import NO_REASON, StopCause
-from safestop.supervisor.flat import DTYPES, TAG_FLAT, FlatDecoder, FlatEncoder
+from safestop.supervisor.flat import DTYPE_INDEX, DTYPES, TAG_FLAT, FlatDecoder, FlatEncoder
 from safestop.supervisor.planning import PlannedStop
 from safestop.supervisor.stop_schedule import ScheduledStop
 from safestop.timing.laws import NominalLaw, ResumeLaw
@@ -45,9 +45,8 @@ def shared_table(shared: tuple) -> tuple:
 
 
 #: The dtypes of the arrays in results, sent as their index (a dtype costs more to unpickle than
-#: its array; looked up by equality: an array made by compiled code has its own equal instance).
-_DTYPES = DTYPES
-_DTYPE_INDEX = {d: k for k, d in enumerate(_DTYPES)}
+#: its array), as in flat objects.
+_DTYPES, _DTYPE_INDEX = DTYPES, DTYPE_INDEX
 
 
 def _array(data: bytes, dtype: np.dtype | int, shape: tuple) -> np.ndarray:
