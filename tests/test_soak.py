@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -219,7 +220,10 @@ def test_the_calls_over_the_budget_are_logged_with_the_floor_around_them():
         assert e["own_us"] > 1.0 and e["wall_us"] > 0 and e["state_after"] in {"moving", "reacting", "stopping",
                                                                                  "stopped", "resuming", "done"}
         assert 2 <= len(e["floor_us"]) <= 3 and all(f > 0 for f in e["floor_us"])
-        assert min(e["minor_faults"], e["major_faults"], e["preempted"]) >= 0
+        assert min(e["minor_faults"], e["major_faults"], e["preempted"], e["waited"]) >= 0
+    # Every call is logged, so each one's state before is the state after the one before it.
+    assert log[0]["state_before"] == ""
+    assert [e["state_before"] for e in log[1:]] == [e["state_after"] for e in log[:-1]]
 
 
 @pytest.mark.skipif(not hasattr(__import__("resource"), "RUSAGE_THREAD"), reason="getrusage per thread: Linux")
@@ -242,6 +246,35 @@ def test_an_update_that_touches_fresh_memory_is_logged_with_its_page_faults(monk
     u = Soak(parse_config(d), seed=3, sample_every=0.1).run(0.1 / 3600.0).summary["update_time_us"]
     assert u["with_faults"]["minor"] + u["with_faults"]["major"] >= 90
     assert all(e["minor_faults"] + e["major_faults"] >= 64 for e in u["own_over_budget_calls"])
+
+
+@pytest.mark.skipif(not hasattr(__import__("resource"), "RUSAGE_THREAD"), reason="getrusage per thread: Linux")
+def test_an_update_that_sleeps_is_logged_as_waiting_not_as_preempted(monkeypatch):
+    # A sleep gives the processor up: a voluntary switch, counted apart from the preemptions,
+    # so a call whose wall time is far above its own time can be told a wait from a theft.
+    from safestop.supervisor.supervisor import Supervisor
+
+    update = Supervisor.update
+    sleeps = []
+
+    def sleeping(self, t, *a, **k):
+        if round(t * 1e3) % 20 == 7:
+            time.sleep(0.002)
+            sleeps.append(t)
+        return update(self, t, *a, **k)
+
+    monkeypatch.setattr(Supervisor, "update", sleeping)
+    d = short_tasks()
+    d["supervisor"]["budget"] = 1e-6
+    res = Soak(parse_config(d), seed=3, sample_every=0.1).run(0.1 / 3600.0)
+    u = res.summary["update_time_us"]
+    assert len(sleeps) == 5 and u["with_faults"]["waited"] >= 5
+    slept = {round(t, 6) for t in sleeps}
+    for e in u["own_over_budget_calls"]:
+        if e["t"] in slept:
+            assert e["waited"] >= 1 and e["wall_us"] >= 2000.0
+    m = res.summary["machine"]
+    assert m["steal_seconds"] >= 0.0 and 0.0 <= m["steal_share"] <= 1.0
 
 
 @pytest.mark.parametrize("mode", ["freeze", "off"])

@@ -95,13 +95,14 @@ def cmd_soak(args) -> int:
           f"{g['own_max']:.0f} us, {g['own_over_budget']} over the budget")
     fl = u["with_faults"]
     print(f"  updates with a minor page fault {fl['minor']}, with a major one {fl['major']}, "
-          f"preempted {fl['preempted']}")
+          f"preempted {fl['preempted']}, that waited {fl['waited']}; the hypervisor took "
+          f"{s['machine']['steal_seconds']:.1f} s of the processors' time")
     for e in u["own_over_budget_calls"][:5]:
         floor = ", floor around it " + "/".join(f"{x:.0f}" for x in e["floor_us"]) + " us" if e["floor_us"] else ""
-        print(f"  over the budget in own time at t = {e['t']:.3f} s: {e['own_us']:.0f} us, then "
-              f"{e['state_after']}{'' if e['compiled'] else ', Python'}"
+        print(f"  over the budget in own time at t = {e['t']:.3f} s: {e['own_us']:.0f} us, "
+              f"{e['state_before'] or 'first call'} -> {e['state_after']}{'' if e['compiled'] else ', Python'}"
               f"{', a collection inside' if e['collection'] else ''}, {e['minor_faults']} minor and "
-              f"{e['major_faults']} major page faults{floor}")
+              f"{e['major_faults']} major page faults, {e['preempted']} preemptions, {e['waited']} waits{floor}")
         if "parts_us" in e:
             print("    parts: " + (", ".join(f"{k} {v:.0f} us" for k, v in e["parts_us"].items()) or "none"))
     if "noise_floor_us" in s:

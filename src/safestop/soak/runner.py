@@ -86,6 +86,18 @@ def thread_usage():
     return resource.getrusage(_RUSAGE_THREAD) if _RUSAGE_THREAD is not None else None
 
 
+def steal_seconds() -> float:
+    """Processor time the hypervisor has taken from this virtual machine's processors since it
+    booted, all processors together [s] (the ``steal`` column of ``/proc/stat``; NaN where there
+    is none). It is time a thread waits without being preempted by this kernel."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return math.nan
+
+
 def rss_bytes() -> int:
     """Resident set size of this process [bytes] (``/proc/self/statm``; peak RSS elsewhere)."""
     try:
@@ -380,9 +392,11 @@ class Soak:
         # Whether a garbage collection ran inside the update, and the own times of those calls.
         upd_gc = np.zeros(m, dtype=bool)
         upd_fast = np.zeros(m, dtype=bool)
-        upd_faults = np.zeros((m, 3), dtype=np.int64)  # minor and major page faults, preemptions
-        faults_in = np.zeros(3, dtype=np.int64)  # updates with at least one of each
+        # Minor and major page faults, preemptions and waits (voluntary switches) inside each update.
+        upd_faults = np.zeros((m, 4), dtype=np.int64)
+        faults_in = np.zeros(4, dtype=np.int64)  # updates with at least one of each
         upd_state = [""] * m
+        last_state = ""  # the state after the last call of the window before ('' before the first)
         over_log: list[dict] = []
         # The parts of each update over the budget (soak.phases): their wall times by cycle.
         parts = Phases() if self.phases else None
@@ -409,6 +423,7 @@ class Soak:
             bar = tqdm(total=round(n_total * dt), unit="s sim", desc=f"soak {self.approach}", file=sys.stderr)
         with collector(self.gc_mode), Collections() as gcs, \
                 (parts.stop_reads() if parts is not None else contextlib.nullcontext()):
+            steal0 = steal_seconds()
             wall0 = time.perf_counter()
             self._last_clock = (wall0, time.process_time())
             task: _Task | None = None
@@ -446,7 +461,7 @@ class Soak:
                     r1 = thread_usage()
                     if r0 is not None:  # page faults and preemptions inside the update
                         upd_faults[i_cyc] = (r1.ru_minflt - r0.ru_minflt, r1.ru_majflt - r0.ru_majflt,
-                                             r1.ru_nivcsw - r0.ru_nivcsw)
+                                             r1.ru_nivcsw - r0.ru_nivcsw, r1.ru_nvcsw - r0.ru_nvcsw)
                     upd_gc[i_cyc] = gcs.count != n_gc
                     upd_fast[i_cyc] = sup.n_fast_cycles != n_fast
                     if parts is not None:
@@ -537,15 +552,17 @@ class Soak:
                         # slow too, the machine was; fast, the call was.
                         over_log.append({
                             "t": round(t - (i_cyc - 1 - int(i)) * dt, 6), "own_us": float(o[i]) * 1e6,
-                            "wall_us": float(u[i]) * 1e6, "state_after": upd_state[i], "compiled": bool(upd_fast[i]),
+                            "wall_us": float(u[i]) * 1e6, "state_before": upd_state[i - 1] if i else last_state,
+                            "state_after": upd_state[i], "compiled": bool(upd_fast[i]),
                             "collection": bool(upd_gc[i]),
                             "minor_faults": int(upd_faults[i, 0]), "major_faults": int(upd_faults[i, 1]),
-                            "preempted": int(upd_faults[i, 2]),
+                            "preempted": int(upd_faults[i, 2]), "waited": int(upd_faults[i, 3]),
                             "floor_us": [] if noise is None else
                             [float(x) * 1e6 for x in floor_own[max(int(i) - 1, 0):min(int(i) + 2, i_cyc)]]})
                         if parts is not None:
                             over_log[-1]["parts_us"] = parts_of.get(int(i), {})
                     parts_of.clear()
+                    last_state = upd_state[i_cyc - 1] if i_cyc else last_state
                     upd_gc[:] = False
                     faults_in += np.count_nonzero(upd_faults[:i_cyc] > 0, axis=0)
                     upd_faults[:] = 0
@@ -562,6 +579,7 @@ class Soak:
             stops_total += task.sup.n_stops
             tasks.append(self._finish_task(task, t_end, False))
         wall = time.perf_counter() - wall0
+        self._stolen = steal_seconds() - steal0
         if bar is not None:
             bar.close()
         samples, tasks = samples.rows(), tasks.rows()
@@ -583,8 +601,10 @@ class Soak:
             # The first calls over the budget in own time: when, the state after, whether the
             # cycle was compiled or had a collection inside, and the floor's calls around it.
             "own_over_budget_calls": over_log,
-            # Updates that took a minor or a major page fault, and that were preempted (getrusage).
-            "with_faults": {"minor": int(faults_in[0]), "major": int(faults_in[1]), "preempted": int(faults_in[2])},
+            # Updates that took a minor or a major page fault, that were preempted, and that waited
+            # (gave up the processor themselves: a system call that blocks, a lock) (getrusage).
+            "with_faults": {"minor": int(faults_in[0]), "major": int(faults_in[1]), "preempted": int(faults_in[2]),
+                            "waited": int(faults_in[3])},
         }
         if parts is not None:  # the mean wall time of each part per update (soak.phases)
             summary["update_time_us"]["parts_mean_us"] = {k: v / 1e3 / max(n_timed, 1) for k, v in parts.ns.items()}
@@ -693,6 +713,10 @@ class Soak:
                 "load_avg_1min_mean": float(np.nanmean([s["load_avg_1min"] for s in samples])),
                 "load_avg_1min_max": float(np.nanmax([s["load_avg_1min"] for s in samples])),
                 "cpus": os.cpu_count(),
+                # Processor time the hypervisor took from the machine's processors during the run
+                # (all together), and its share of their time.
+                "steal_seconds": self._stolen,
+                "steal_share": self._stolen / (wall * (os.cpu_count() or 1)),
                 # Correlation over the windows of the machine's load with the cycle time: a drift
                 # that follows the load is the machine's, not the soak's.
                 "load_vs_cycle_mean_correlation": load_correlation("cycle_mean_us"),
