@@ -144,7 +144,10 @@ def test_a_stop_the_arm_settles_from_ends_where_the_plan_said(stop_run):
     stops = s["stop_measures"]
     assert max(m["planned_mm"] for m in stops) > 5.0  # a stop from speed (7.8 mm in this scenario)
     settled = [m for m in stops if m["settled"]]
-    assert len(settled) >= 2
+    # One or two: the person walks on the run's clock (every 6.5 s) and the path phase lasts about
+    # 6 s, so a stop in the move to the start (a franky-sim stall that the watchdog answers, or a
+    # slow start on a loaded machine) shifts the path by a second and it meets the person once.
+    assert len(settled) >= 1
     for m in settled:
         # franky-sim's controller lags 0.1 s, but converges on the command once it holds still.
         assert abs(m["measured_mm"] - m["planned_mm"]) < 1.0 + 0.01 * m["planned_mm"], m
