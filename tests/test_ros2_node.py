@@ -198,9 +198,14 @@ def test_a_person_walking_in_is_answered_by_a_stop_within_t_r_and_one_cycle(cell
     for k in timed:
         t_in = diags[k].stamp_ns
         decided = next(d for d in diags[k:] if d.state not in MOVING)
+        # (On failure, also what the node saw at the entry and the cycles after it: its margin
+        # and distance, and the age of its people data.)
         assert decided.stamp_ns <= t_in + PERIOD * 1e9 * 1.01, (
             decided.stamp_ns - t_in, decided.state, decided.values.get("cause"),
-            sum(t_in < d.stamp_ns < decided.stamp_ns for d in diags), "cycles in between")
+            sum(t_in < d.stamp_ns < decided.stamp_ns for d in diags), "cycles in between",
+            [(d.state, d.values.get("margin"), d.values.get("distance"), d.values.get("s_h"),
+              (d.stamp_ns - int(d.values.get("people_stamp_ns", "0"))) * 1e-6)
+             for d in diags[k:k + 6]])
         assert decided.values["cause"] in ("danger",) or decided.level == 2, decided.values
         # Braking within t_r + Delta of the decision (docs/method.md, "Stops planned ahead": at
         # the first planned braking instant at least t_r ahead): then it is stopping (or at
