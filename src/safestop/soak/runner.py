@@ -459,7 +459,7 @@ class Soak:
                     out = sup.update(t, obs, plant.q, plant.qd) if rest_monitor else sup.update(t, obs, plant.q)
                     upd_own[i_cyc] = time.thread_time() - u0
                     r1 = thread_usage()
-                    if r0 is not None:  # page faults and preemptions inside the update
+                    if r0 is not None:  # page faults, preemptions and waits inside the update
                         upd_faults[i_cyc] = (r1.ru_minflt - r0.ru_minflt, r1.ru_majflt - r0.ru_majflt,
                                              r1.ru_nivcsw - r0.ru_nivcsw, r1.ru_nvcsw - r0.ru_nvcsw)
                     upd_gc[i_cyc] = gcs.count != n_gc
@@ -598,8 +598,8 @@ class Soak:
             # The updates inside which a garbage collection ran: how many, their largest own
             # time and how many of them were over the budget in it.
             "with_collection": {"calls": gc_calls, "own_max": gc_max * 1e6, "own_over_budget": gc_over},
-            # The first calls over the budget in own time: when, the state after, whether the
-            # cycle was compiled or had a collection inside, and the floor's calls around it.
+            # The first calls over the budget in own time: when, the states before and after, whether
+            # the cycle was compiled or had a collection inside, and the floor's calls around it.
             "own_over_budget_calls": over_log,
             # Updates that took a minor or a major page fault, that were preempted, and that waited
             # (gave up the processor themselves: a system call that blocks, a lock) (getrusage).
